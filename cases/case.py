@@ -1,0 +1,125 @@
+"""The Case interface: tiers, parameters, scene building, observers and metrics.
+
+A case turns a flat parameter dictionary (every physical and numerical value it uses) into a
+:class:`solver.simulation.Scene`, declares the observers it needs, and turns what they recorded
+into metrics and output tables. Parameters have typed defaults; tiers and named variants are
+overrides of them, and ``--set key=value`` is checked against the defaults.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from solver.simulation import Observer, RunSummary, Scene
+
+
+class CaseError(ValueError):
+    """Invalid case input (unknown case or key, bad value, dx unusable for the geometry)."""
+
+
+@dataclass(frozen=True)
+class Tier:
+    """A named resolution/duration: smoke (tests, CI), standard (validate), paper, long."""
+
+    dx_m: float
+    t_end_s: float
+    description: str
+    overrides: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass
+class CaseOutput:
+    """What a case computed from a run: metrics, tables (CSV) and the reference it used."""
+
+    metrics: dict[str, float]
+    tables: dict[str, pd.DataFrame] = field(default_factory=dict)
+    reference: dict[str, Any] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+
+
+class Case(ABC):
+    """A catalogue entry. Subclasses set the class attributes and implement the hooks."""
+
+    name: str
+    kind: str  # "validation" (experiment) or "verification" (exact/FE reference)
+    title: str
+    tiers: Mapping[str, Tier]
+    variants: Mapping[str, Mapping[str, Any]] = {}
+    validation_matrix: tuple[Mapping[str, Any], ...] = ({},)
+
+    @abstractmethod
+    def default_parameters(self) -> dict[str, Any]:
+        """Every physical and numerical value the case uses, with its default."""
+
+    def check(self, params: Mapping[str, Any]) -> None:  # noqa: B027 - optional hook
+        """Raise :class:`CaseError` for parameter combinations the geometry cannot take."""
+
+    @abstractmethod
+    def build(self, params: Mapping[str, Any]) -> Scene:
+        """The scene (particles, physics switches, numerics, walls) for these parameters."""
+
+    @abstractmethod
+    def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
+        """What to record during the run."""
+
+    @abstractmethod
+    def evaluate(self, params: Mapping[str, Any], scene: Scene, observers: list[Observer],
+                 summary: RunSummary) -> CaseOutput:
+        """Metrics and tables from the recorded data (also called for a failed run)."""
+
+    # Parameter handling ----------------------------------------------------------------------
+    def resolve(self, tier: str = "smoke", dx: float | None = None,
+                variant: str | None = None, sets: Mapping[str, str] | None = None
+                ) -> dict[str, Any]:
+        """Defaults, then tier, then variant, then ``--set`` strings, then ``dx``; checked."""
+        if tier not in self.tiers:
+            raise CaseError(f"case {self.name!r} has no tier {tier!r}; tiers: "
+                            f"{', '.join(self.tiers)}")
+        params = self.default_parameters()
+        t = self.tiers[tier]
+        params.update({"dx": t.dx_m, "t_end": t.t_end_s, **t.overrides})
+        if variant is not None:
+            if variant not in self.variants:
+                raise CaseError(f"case {self.name!r} has no variant {variant!r}; variants: "
+                                f"{', '.join(self.variants) or '(none)'}")
+            params.update(self.variants[variant])
+        for key, text in (sets or {}).items():
+            params[key] = parse_value(self.name, key, text, params)
+        if dx is not None:
+            params["dx"] = float(dx)
+        if not (np.isfinite(params["dx"]) and params["dx"] > 0.0):
+            raise CaseError(f"dx must be a finite length > 0 m, got {params['dx']}")
+        if not (np.isfinite(params["t_end"]) and params["t_end"] > 0.0):
+            raise CaseError(f"t_end must be a finite time > 0 s, got {params['t_end']}")
+        self.check(params)
+        return params
+
+
+def parse_value(case: str, key: str, text: str, params: Mapping[str, Any]) -> Any:
+    """Convert a ``--set`` string to the type of the parameter's default."""
+    if key not in params:
+        raise CaseError(f"unknown parameter {key!r} for case {case!r}; known: "
+                        f"{', '.join(sorted(params))}")
+    default = params[key]
+    try:
+        if isinstance(default, bool):
+            if text.lower() not in ("true", "false", "1", "0", "yes", "no"):
+                raise ValueError(text)
+            return text.lower() in ("true", "1", "yes")
+        if isinstance(default, int):
+            return int(text)
+        if isinstance(default, float):
+            return float(text)
+        if isinstance(default, tuple | list):
+            return tuple(float(v) for v in text.split(","))
+    except ValueError:
+        raise CaseError(f"parameter {key!r} of case {case!r} expects a "
+                        f"{type(default).__name__} (default {default!r}), got {text!r}"
+                        ) from None
+    return text

@@ -1,0 +1,242 @@
+"""Two-phase hydrostatic stratified column (paper §4.1, SPEC §5.1, after Krimi et al. 2018).
+
+Fluid 1 (upper, 1000 kg/m^3, 0.02 Pa s) over fluid 2 (lower, 2000 kg/m^3, 0.001 Pa s) in a
+0.6 x 0.45 m tank. The reference is the exact hydrostatic state of the weakly-compressible model
+itself (linear EOS per phase, particle masses fixed), sampled at the probes with the probes' own
+Shepard weights; the incompressible values are reported beside it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from cases.case import Case, CaseError, CaseOutput, Tier
+from cases.hydrostatic import Layer, TankHydrostatics
+from cases.metrics import drift_rate, relative_error_stats, settle_time
+from cases.probes import PressureProbes, Snapshots
+from solver.config import DIFFUSION_FORMS, Numerics, Phase, Physics
+from solver.geometry import Wall, build_ghosts, lattice_points
+from solver.particles import make_particles
+from solver.simulation import Observer, RunSummary, Scene
+
+PROBES = ("P1", "Pint", "P2")
+# The paper's Fig. 4 comparison runs every diffusion form from both initial states.
+MATRIX = tuple({"density_diffusion": form, "initial_state": start}
+               for form in DIFFUSION_FORMS if form != "none"
+               for start in ("rest", "hydrostatic"))
+
+
+class StratifiedColumn(Case):
+    name = "stratified-column"
+    kind = "validation"
+    title = "Two-phase hydrostatic stratified column (paper §4.1, Fig. 4)"
+    tiers = {
+        "smoke": Tier(0.02, 4.0, "coarse, 4 s: seconds"),
+        "standard": Tier(0.01, 10.0, "paper resolution, the paper's 10 s"),
+        "paper": Tier(0.01, 10.0, "as in the paper (dx = 0.01 m, 10 s)"),
+        "long": Tier(0.01, 100.0, "100 s drift run"),
+    }
+    variants = {
+        "density-ratio-10": {"rho_upper": 100.0, "rho_lower": 1000.0},
+        "density-ratio-100": {"rho_upper": 10.0, "rho_lower": 1000.0},
+        "density-ratio-1000": {"rho_upper": 1.0, "rho_lower": 1000.0},
+        "tilted-gravity-30": {"gravity_tilt_deg": 30.0, "tank_height": 0.65},
+        "inverted": {"rho_upper": 2000.0, "eta_upper": 0.001, "rho_lower": 1000.0,
+                     "eta_lower": 0.02, "interface_perturbation": 0.01},
+        "c0-x2": {"c0": 40.0},
+        "no-diffusion": {"delta": 0.0},
+    }
+    validation_matrix = MATRIX
+
+    def default_parameters(self) -> dict[str, Any]:
+        return {
+            "dx": 0.01, "t_end": 10.0,
+            "c0": 20.0, "cfl": 1.25, "eos_gamma": 1.0, "delta": 0.1,
+            "density_diffusion": "incremental", "initial_state": "rest",
+            "viscous_wall": "free_slip",
+            "rho_upper": 1000.0, "eta_upper": 0.02, "depth_upper": 0.2,
+            "rho_lower": 2000.0, "eta_lower": 0.001, "depth_lower": 0.2,
+            "tank_width": 0.6, "tank_height": 0.45,
+            "gravity": 9.81, "gravity_tilt_deg": 0.0, "interface_perturbation": 0.0,
+            "output_dt": 0.01, "metric_window_start": 2.0, "settle_tolerance": 0.02,
+            "max_density_deviation": 0.1, "on_wall_penetration": "warn",
+        }
+
+    def check(self, params: Mapping[str, Any]) -> None:
+        dx = params["dx"]
+        for key in ("depth_upper", "depth_lower"):
+            rows = params[key] / dx
+            if rows < 4.0:
+                raise CaseError(
+                    f"dx = {dx} m is too coarse for the stratified column: {key} = "
+                    f"{params[key]} m holds {rows:.1f} particle rows, at least 4 (= 2h/dx) "
+                    "are needed for a kernel support inside each layer")
+        if params["initial_state"] not in ("rest", "hydrostatic"):
+            raise CaseError(f"initial_state must be 'rest' or 'hydrostatic', got "
+                            f"{params['initial_state']!r}")
+        if params["depth_upper"] + params["depth_lower"] >= params["tank_height"]:
+            raise CaseError("the two layers do not fit below tank_height")
+        for key in ("rho_upper", "rho_lower", "c0", "tank_width", "gravity"):
+            if not params[key] > 0.0:
+                raise CaseError(f"{key} must be > 0, got {params[key]}")
+
+    # Geometry and references -------------------------------------------------------------------
+    @staticmethod
+    def _gravity(params: Mapping[str, Any]) -> tuple[float, float]:
+        a = math.radians(params["gravity_tilt_deg"])
+        return params["gravity"] * math.sin(a), -params["gravity"] * math.cos(a)
+
+    @staticmethod
+    def _tank(params: Mapping[str, Any]) -> np.ndarray:
+        w, h = params["tank_width"], params["tank_height"]
+        return np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]])
+
+    def hydrostatics(self, params: Mapping[str, Any], masses: tuple[float, float],
+                     compressible: bool = True) -> TankHydrostatics:
+        """Exact equilibrium for layer masses (lower, upper) in kg/m."""
+        layers = [Layer(params["rho_lower"], masses[0]), Layer(params["rho_upper"], masses[1])]
+        return TankHydrostatics(self._tank(params), layers, self._gravity(params),
+                                params["c0"] if compressible else math.inf,
+                                params["eos_gamma"])
+
+    def probe_points(self, params: Mapping[str, Any]) -> dict[str, tuple[float, float]]:
+        x = 0.5 * params["tank_width"]
+        lo, up = params["depth_lower"], params["depth_upper"]
+        return {"P1": (x, lo + 0.5 * up), "Pint": (x, lo), "P2": (x, 0.5 * lo)}
+
+    def _lattice_masses(self, params: Mapping[str, Any]) -> tuple[float, float]:
+        area = params["tank_width"]
+        return (params["rho_lower"] * area * params["depth_lower"],
+                params["rho_upper"] * area * params["depth_upper"])
+
+    def build(self, params: Mapping[str, Any]) -> Scene:
+        dx = params["dx"]
+        w, h = params["tank_width"], params["tank_height"]
+        walls = [Wall(np.array([[0.0, h], [0.0, 0.0], [w, 0.0], [w, h]]))]
+        ghosts = build_ghosts(walls, dx)
+        pts = lattice_points(self._tank(params), dx, walls)
+        # Levels of the incompressible layered state place the lattice (tilted g included).
+        inc = self.hydrostatics(params, self._lattice_masses(params), compressible=False)
+        zeta = inc.height(pts)
+        pts, zeta = pts[zeta < inc.surface_level], zeta[zeta < inc.surface_level]
+        bump = params["interface_perturbation"] * np.cos(2.0 * np.pi * pts[:, 0] / w)
+        phase = np.where(zeta < inc.interface_levels[0] + bump, 0, 1)
+        rho0 = np.array([params["rho_lower"], params["rho_upper"]])
+        eta = np.array([params["eta_lower"], params["eta_upper"]])
+        rho_init = None
+        if params["initial_state"] == "hydrostatic":
+            # Same particles and masses, each moved down to where the mass below it equals
+            # its lattice mass coordinate (SPEC §5.1), at the density of its exact pressure.
+            exact = self.hydrostatics(params, self.layer_masses(phase, rho0, dx))
+            z_inc, m_inc = inc.mass_table()
+            z_c, m_c = exact.mass_table()
+            zeta_new = np.interp(np.interp(zeta, z_inc, m_inc), m_c, z_c)
+            pts = pts + np.outer(zeta_new - zeta, exact.up)
+            rho_init = exact.density(pts, rho0[phase])
+        particles = make_particles(pts, phase, rho0, eta, dx, ghosts.positions, ghosts.normals,
+                                   rho_init=rho_init)
+        physics = Physics(density_diffusion=params["density_diffusion"],
+                          viscous_wall=params["viscous_wall"],
+                          gravity_m_s2=self._gravity(params))
+        numerics = Numerics(dx_m=dx, c0_m_s=params["c0"], cfl=params["cfl"],
+                            eos_gamma=params["eos_gamma"], delta=params["delta"],
+                            max_density_deviation=params["max_density_deviation"],
+                            on_wall_penetration=params["on_wall_penetration"])
+        margin = 6.0 * dx
+        return Scene(particles, physics, numerics, walls,
+                     (-margin, w + margin, -margin, h + margin),
+                     [Phase("fluid 2 (lower)", rho0[0], eta[0]),
+                      Phase("fluid 1 (upper)", rho0[1], eta[1])],
+                     name=self.name)
+
+    @staticmethod
+    def layer_masses(phase: np.ndarray, rho0: np.ndarray, dx: float) -> tuple[float, float]:
+        """Mass per unit depth of each phase in the particle set (masses rho0 dx^2)."""
+        return (float(np.sum(phase == 0) * rho0[0] * dx * dx),
+                float(np.sum(phase == 1) * rho0[1] * dx * dx))
+
+    def _exact_for_scene(self, params: Mapping[str, Any], scene: Scene) -> TankHydrostatics:
+        pt = scene.particles
+        fluid = pt.kind == 0
+        masses = (float(pt.mass[fluid & (pt.phase == 0)].sum()),
+                  float(pt.mass[fluid & (pt.phase == 1)].sum()))
+        return self.hydrostatics(params, masses)
+
+    def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
+        exact = self._exact_for_scene(params, scene)
+        n = int(round(params["t_end"] / params["output_dt"]))
+        times = np.linspace(0.0, n * params["output_dt"], n + 1)
+        return [PressureProbes(self.probe_points(params), times, exact.pressure),
+                Snapshots(np.array([0.0, params["t_end"]]))]
+
+    def evaluate(self, params: Mapping[str, Any], scene: Scene, observers: list[Observer],
+                 summary: RunSummary) -> CaseOutput:
+        probes, snaps = observers
+        exact = self._exact_for_scene(params, scene)
+        inc = self.hydrostatics(params, self._lattice_masses(params), compressible=False)
+        pts = self.probe_points(params)
+        frame = probes.frame()
+        t = frame["t_s"].to_numpy()
+        window = (params["metric_window_start"], params["t_end"])
+        metrics: dict[str, float] = {}
+        for name in PROBES:
+            p = frame[f"p_{name}_pa"].to_numpy()
+            ref = frame[f"p_ref_{name}_pa"].to_numpy()
+            in_window = (t >= window[0]) & (t <= window[1])
+            if np.count_nonzero(in_window) >= 2:
+                stats = relative_error_stats(t, p, ref, window)
+                metrics[f"p_relerr_mean_{name}"] = stats.mean
+                metrics[f"p_relerr_max_{name}"] = stats.max
+                metrics[f"p_drift_pa_s_{name}"] = drift_rate(t, p, ref, window)
+                metrics[f"p_mean_{name}_pa"] = float(np.mean(p[in_window]))
+                metrics[f"p_ref_mean_{name}_pa"] = float(np.mean(ref[in_window]))
+            metrics[f"settle_time_{name}"] = settle_time(t, p, ref, params["settle_tolerance"])
+        tables = {"probes": frame}
+        last = snaps.last()
+        if last is not None and len(snaps.frames) > 1:
+            xy = last[["x_m", "y_m"]].to_numpy()
+            p_exact = exact.pressure(xy)
+            last = last.assign(p_exact_pa=p_exact)
+            tables["particles_final"] = last
+            scale = float(np.max(np.abs(p_exact)))
+            err = last["p_pa"].to_numpy() - p_exact
+            metrics["particle_p_l2_rel_final"] = float(np.sqrt(np.mean(err**2)) / scale)
+            near_bottom = xy[:, 1] < 2.0 * scene.numerics.h_m
+            metrics["particle_p_maxerr_bottom_rel_final"] = float(
+                np.max(np.abs(err[near_bottom])) / scale) if near_bottom.any() else math.nan
+            first = snaps.frames[min(snaps.frames)]
+            up0 = first[first["phase"] == 1]
+            up1 = last[last["phase"] == 1]
+            ids = np.intersect1d(up0["id"], up1["id"])
+            metrics["upper_centroid_drop_m"] = float(
+                up0.set_index("id").loc[ids, "y_m"].mean() - up1.set_index("id").loc[ids,
+                                                                                    "y_m"].mean())
+        if summary.history:
+            h0, h1 = summary.history[0], summary.history[-1]
+            metrics["mass_rel_change"] = (h1["mass_kg_m"] - h0["mass_kg_m"]) / h0["mass_kg_m"]
+            metrics["max_density_deviation"] = max(hh["max_density_deviation"]
+                                                   for hh in summary.history)
+            tables["diagnostics"] = pd.DataFrame(summary.history)
+        metrics["n_wall_penetrations"] = float(summary.n_penetrated)
+        metrics["n_deactivated"] = float(summary.n_deactivated)
+        metrics["min_wall_distance_dx"] = summary.min_wall_distance / params["dx"]
+        probe_xy = np.array(list(pts.values()))
+        reference = {
+            "kind": "exact weakly-compressible hydrostatic state (linear EOS, fixed masses), "
+                    "Shepard-sampled like the probes",
+            "probe_points_m": pts,
+            "surface_level_m": exact.surface_level,
+            "interface_level_m": exact.interface_levels[0],
+            "consistent_pa": dict(zip(PROBES, exact.pressure(probe_xy).tolist(), strict=True)),
+            "incompressible_pa": dict(zip(PROBES, inc.pressure(probe_xy).tolist(),
+                                          strict=True)),
+        }
+        if len(frame):
+            reference["consistent_sampled_t0_pa"] = {
+                k: float(frame[f"p_ref_{k}_pa"].iloc[0]) for k in PROBES}
+        return CaseOutput(metrics=metrics, tables=tables, reference=reference)

@@ -1,0 +1,139 @@
+"""The ``landslide-vv`` command: list, run, validate, report."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from cases.case import CaseError
+from cases.harness import DEFAULT_RUNS, run_case, variant_tag
+from cases.registry import CATALOGUE, get_case
+from solver.config import ConfigError
+
+# Rough throughput for the cost estimate of `list` (fluid particle-steps per second on the
+# 2-core reference machine, measured on the stratified column); `make bench` measures it.
+ESTIMATE_PARTICLE_STEPS_PER_S = 4.0e5
+
+
+def _parse_sets(items: list[str]) -> dict[str, str]:
+    sets = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key:
+            raise CaseError(f"--set expects key=value, got {item!r}")
+        sets[key.strip()] = value.strip()
+    return sets
+
+
+def cmd_list(_: argparse.Namespace) -> int:
+    for case in CATALOGUE.values():
+        print(f"{case.name}  [{case.kind}]  {case.title}")
+        for tier_name, tier in case.tiers.items():
+            params = case.resolve(tier_name)
+            scene = case.build(params)
+            n = scene.particles.n_fluid
+            dt = scene.numerics.cfl * scene.numerics.h_m / scene.numerics.c0_m_s
+            cost = n * params["t_end"] / dt
+            print(f"  {tier_name:9s} dx = {tier.dx_m:<7g} m  t_end = {tier.t_end_s:<6g} s  "
+                  f"{n:>7d} particles  ~{cost:.2e} particle-steps  "
+                  f"~{cost / ESTIMATE_PARTICLE_STEPS_PER_S:.0f} s   {tier.description}")
+        if case.variants:
+            print(f"  variants: {', '.join(case.variants)}")
+    return 0
+
+
+def _print_result(result: dict, out: Path) -> None:
+    print(f"{result['case']} [{result['tier']}] {result['variant']}: status {result['status']}, "
+          f"{result['n_particles']} particles, {result['n_steps']} steps, "
+          f"{result['wall_s']:.1f} s wall -> {out / 'result.json'}")
+    if result.get("failure"):
+        print(f"  {result['failure']}")
+    for ev in result["events"][:3]:
+        print(f"  event: {ev['message']}")
+    for key, value in result["metrics"].items():
+        print(f"  {key:36s} {value:.6g}" if isinstance(value, float) else f"  {key} {value}")
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    case = get_case(args.case)
+    params = case.resolve(args.tier, dx=args.dx, variant=args.variant,
+                          sets=_parse_sets(args.set))
+    out = Path(args.out) if args.out else DEFAULT_RUNS / case.name / args.tier / \
+        variant_tag(case, params, args.tier)
+    result = run_case(case, params, out, tier=args.tier, force=args.force,
+                      progress=not args.quiet)
+    _print_result(result, out)
+    return 3 if result["status"] == "unstable" else 0
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    names = args.cases or list(CATALOGUE)
+    runs = Path(args.runs)
+    n_unstable = 0
+    for name in names:
+        case = get_case(name)
+        if args.tier not in case.tiers:
+            print(f"{name}: no tier {args.tier!r}, skipped")
+            continue
+        for entry in case.validation_matrix:
+            params = case.resolve(args.tier, sets={k: str(v) for k, v in entry.items()})
+            out = runs / case.name / args.tier / variant_tag(case, params, args.tier)
+            result = run_case(case, params, out, tier=args.tier, force=args.force,
+                              progress=not args.quiet)
+            n_unstable += result["status"] == "unstable"
+            print(f"{name} [{args.tier}] {result['variant']}: {result['status']} "
+                  f"({result['wall_s']:.1f} s)", flush=True)
+    if not args.no_report:
+        from reports.build import build_site
+
+        index = build_site(runs, Path(args.site))
+        print(f"report: {index}")
+    print(f"validate: done ({n_unstable} run(s) stopped by their stability checks, as "
+          "recorded in their results)")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from reports.build import build_site
+
+    print(build_site(Path(args.runs), Path(args.site)))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="landslide-vv", description=__doc__)
+    sub = ap.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="cases, tiers, particle counts and cost estimates")
+    r = sub.add_parser("run", help="run one case")
+    r.add_argument("case")
+    r.add_argument("--tier", default="smoke")
+    r.add_argument("--dx", type=float)
+    r.add_argument("--variant")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    r.add_argument("--out")
+    r.add_argument("--force", action="store_true", help="recompute even if inputs match")
+    r.add_argument("--quiet", action="store_true")
+    v = sub.add_parser("validate", help="run the validation matrix of every case and report")
+    v.add_argument("--tier", default="standard")
+    v.add_argument("--cases", nargs="*")
+    v.add_argument("--runs", default=str(DEFAULT_RUNS))
+    v.add_argument("--site", default=str(DEFAULT_RUNS.parent / "site"))
+    v.add_argument("--force", action="store_true")
+    v.add_argument("--no-report", action="store_true")
+    v.add_argument("--quiet", action="store_true")
+    rep = sub.add_parser("report", help="write the HTML report from the recorded runs")
+    rep.add_argument("--runs", default=str(DEFAULT_RUNS))
+    rep.add_argument("--site", default=str(DEFAULT_RUNS.parent / "site"))
+    args = ap.parse_args(argv)
+    handlers = {"list": cmd_list, "run": cmd_run, "validate": cmd_validate,
+                "report": cmd_report}
+    try:
+        return handlers[args.command](args)
+    except (CaseError, ConfigError) as err:
+        print(f"landslide-vv: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

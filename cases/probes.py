@@ -1,0 +1,68 @@
+"""Observers that record what the metrics need: pressure probes and particle snapshots.
+
+A pressure probe Shepard-interpolates the fluid pressures at a point (SPEC §5.0). When given an
+exact field it also interpolates that field, evaluated at the same particles with the same
+weights, so that the metric compares solver and reference sampled identically (SPEC §5.1).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+
+import numpy as np
+import pandas as pd
+
+from solver.interpolation import apply_weights, shepard_weights
+from solver.simulation import ParticleView
+
+ExactField = Callable[[np.ndarray], np.ndarray]
+
+
+class PressureProbes:
+    """Pressure at named points, at ``times``, with the identically sampled reference."""
+
+    def __init__(self, points: Mapping[str, tuple[float, float]], times: np.ndarray,
+                 exact: ExactField | None = None) -> None:
+        self.names = list(points)
+        self.points = np.array([points[k] for k in self.names], dtype=float)
+        self.times = np.asarray(times, dtype=float)
+        self.exact = exact
+        self.t: list[float] = []
+        self.p: list[np.ndarray] = []
+        self.p_ref: list[np.ndarray] = []
+
+    def __call__(self, view: ParticleView) -> None:
+        weights = shepard_weights(self.points, view.x, view.y, view.vol, view.h)
+        self.t.append(view.t)
+        self.p.append(apply_weights(weights, view.p))
+        if self.exact is not None:
+            exact = self.exact(np.column_stack([view.x, view.y]))
+            self.p_ref.append(apply_weights(weights, exact))
+
+    def frame(self) -> pd.DataFrame:
+        """Columns ``t_s``, ``p_<probe>_pa`` and, with a reference, ``p_ref_<probe>_pa``."""
+        data: dict[str, np.ndarray] = {"t_s": np.array(self.t)}
+        p = np.array(self.p).reshape(len(self.t), len(self.names))
+        for k, name in enumerate(self.names):
+            data[f"p_{name}_pa"] = p[:, k]
+        if self.p_ref:
+            pr = np.array(self.p_ref).reshape(len(self.t), len(self.names))
+            for k, name in enumerate(self.names):
+                data[f"p_ref_{name}_pa"] = pr[:, k]
+        return pd.DataFrame(data)
+
+
+class Snapshots:
+    """Every fluid particle's position, velocity, density, pressure and phase at ``times``."""
+
+    def __init__(self, times: np.ndarray) -> None:
+        self.times = np.asarray(times, dtype=float)
+        self.frames: dict[float, pd.DataFrame] = {}
+
+    def __call__(self, view: ParticleView) -> None:
+        self.frames[view.t] = pd.DataFrame({
+            "id": view.ids, "x_m": view.x, "y_m": view.y, "u_m_s": view.u, "v_m_s": view.v,
+            "rho_kg_m3": view.rho, "p_pa": view.p, "phase": view.phase})
+
+    def last(self) -> pd.DataFrame | None:
+        return self.frames[max(self.frames)] if self.frames else None

@@ -1,0 +1,17 @@
+"""The catalogue: case name -> case instance."""
+
+from __future__ import annotations
+
+from cases.case import Case, CaseError
+from cases.catalogue.stratified_column import StratifiedColumn
+
+CATALOGUE: dict[str, Case] = {c.name: c for c in (StratifiedColumn(),)}
+
+
+def get_case(name: str) -> Case:
+    """The catalogue case called ``name`` (error lists the known ones)."""
+    try:
+        return CATALOGUE[name]
+    except KeyError:
+        raise CaseError(f"unknown case {name!r}; known cases: {', '.join(sorted(CATALOGUE))}"
+                        ) from None

@@ -1,0 +1,75 @@
+"""Assemble the self-contained HTML report from recorded runs (it never runs a simulation)."""
+
+from __future__ import annotations
+
+import datetime as _dt
+import html
+import json
+import os
+import tempfile
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+from reports.figures import stratified_column
+from reports.figures.common import table
+
+FIGURE_SECTIONS = {"stratified-column": stratified_column.section}
+TIER_ORDER = ("smoke", "standard", "paper", "long")
+
+STYLE = """
+body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1300px;color:#222}
+table{border-collapse:collapse;font-size:0.85em;margin:0.5em 0}
+td,th{border:1px solid #ccc;padding:3px 6px;text-align:left;vertical-align:top}
+th{background:#f0f0f0} .unstable{color:#b00} svg{max-width:100%;height:auto}
+"""
+
+
+def load_runs(runs_dir: Path) -> list[dict[str, Any]]:
+    """Every ``result.json`` under ``runs_dir`` with its directory recorded as ``_dir``."""
+    runs = []
+    for path in sorted(Path(runs_dir).rglob("result.json")):
+        run = json.loads(path.read_text())
+        run["_dir"] = str(path.parent)
+        runs.append(run)
+    return runs
+
+
+def _summary_rows(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    rows = []
+    for r in runs:
+        m = r["metrics"]
+        key = {k: v for k, v in m.items() if k.startswith("p_relerr_mean_")}
+        rows.append({
+            "case": r["case"], "tier": r["tier"], "variant": r["variant"], "status": r["status"],
+            "particles": r["n_particles"], "steps": r["n_steps"], "wall s": r["wall_s"],
+            "key metrics": ", ".join(f"{k} = {v:.3g}" for k, v in key.items()),
+            "commit": r["git_commit"][:12]})
+    return rows
+
+
+def build_site(runs_dir: Path, site_dir: Path) -> Path:
+    """Write ``site_dir/index.html`` and return its path."""
+    runs = load_runs(runs_dir)
+    by_case: dict[str, dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
+    for r in runs:
+        by_case[r["case"]][r["tier"]].append(r)
+    now = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    body = [f"<h1>landslide-vv report</h1><p>Generated {now} from {len(runs)} run(s) in "
+            f"<code>{html.escape(str(runs_dir))}</code>.</p>",
+            "<h2>Summary</h2>", table(_summary_rows(runs))]
+    for case, tiers in sorted(by_case.items()):
+        body.append(f"<h2>{html.escape(case)}</h2>")
+        for tier in sorted(tiers, key=lambda t: TIER_ORDER.index(t) if t in TIER_ORDER else 9):
+            body.append(f"<h3>tier {html.escape(tier)}</h3>")
+            fn = FIGURE_SECTIONS.get(case)
+            body.append(fn(tiers[tier]) if fn else table(_summary_rows(tiers[tier])))
+    page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>landslide-vv report"
+            f"</title><style>{STYLE}</style></head><body>{''.join(body)}</body></html>")
+    site_dir.mkdir(parents=True, exist_ok=True)
+    index = site_dir / "index.html"
+    fd, tmp = tempfile.mkstemp(dir=site_dir, suffix=".html")
+    with os.fdopen(fd, "w") as fh:
+        fh.write(page)
+    os.replace(tmp, index)
+    return index

@@ -1,0 +1,1 @@
+"""One module per paper-figure analogue; each returns HTML fragments with inline SVG."""

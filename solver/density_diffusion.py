@@ -1,0 +1,103 @@
+"""Density diffusion terms of the continuity equation (paper Eqs. 6-12; SPEC §1.5).
+
+``D_i = delta h c0 sum_j psi_ij . grad_i W_ij V_j`` with
+``psi_ij = 2 (f_j - f_i)(r_j - r_i)/r_ij^2 - (G_i + G_j)`` and ``G_i = L_i sum_j (f_j - f_i)
+grad_i W_ij V_j``. The forms differ in the field f (delta-rho or rho), the neighbour set and
+whether the renormalised correction G is used; :data:`solver.config.DIFFUSION_FORMS` names them.
+Since ``grad_i W_ij = F (r_i - r_j)`` with ``F = W'/r``, the first term of ``psi . grad W`` is
+``-2 (f_j - f_i) F`` and the second ``-F (G_i + G_j) . (r_i - r_j)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .kernels import dw_over_r
+from .particles import KIND_FLUID
+from .renormalisation import guarded_inverse
+
+NONE = 0
+INCREMENTAL = 1
+INCREMENTAL_SAME_PHASE = 2
+MOLTENI = 3
+MOLTENI_SAME_PHASE = 4
+DELTA_SPH_SAME_PHASE = 5
+
+
+@njit(inline="always", cache=True)
+def includes(mode: int, kind_j: int, phase_i: int, phase_j: int) -> bool:
+    """Whether neighbour j enters the diffusion sums of i for this form."""
+    if kind_j != KIND_FLUID:
+        return mode in (INCREMENTAL, INCREMENTAL_SAME_PHASE)
+    if mode in (INCREMENTAL_SAME_PHASE, MOLTENI_SAME_PHASE, DELTA_SPH_SAME_PHASE):
+        return phase_i == phase_j
+    return True
+
+
+@njit(inline="always", cache=True)
+def is_corrected(mode: int) -> bool:
+    """Forms with the renormalised gradient correction G_i + G_j."""
+    return mode in (INCREMENTAL, INCREMENTAL_SAME_PHASE, DELTA_SPH_SAME_PHASE)
+
+
+@njit(inline="always", cache=True)
+def diffused_field(mode: int, kind_j: int, rho: float, rho0: float, p: float, c0: float
+                   ) -> float:
+    """delta-rho (ghosts: p_s / c0^2, Eqs. 9-10) for the incremental forms, rho otherwise."""
+    if mode in (INCREMENTAL, INCREMENTAL_SAME_PHASE):
+        if kind_j != KIND_FLUID:
+            return p / (c0 * c0)
+        return rho - rho0
+    return rho
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def diffusion_gradient(x: np.ndarray, y: np.ndarray, rho: np.ndarray, rho0: np.ndarray,
+                       p: np.ndarray, vol: np.ndarray, phase: np.ndarray, kind: np.ndarray,
+                       nstart: np.ndarray, nindex: np.ndarray, h: float, c0: float, mode: int,
+                       grad_x: np.ndarray, grad_y: np.ndarray) -> None:
+    """Renormalised gradient G_i of the diffused field (Eq. 12) for every fluid particle.
+
+    L_i is built over the same neighbour set as the sum, so that G is exact for a linear field
+    even where the form's neighbour set is truncated (interface, wall).
+    """
+    s2 = 4.0 * h * h
+    for i in prange(x.shape[0]):
+        if kind[i] != KIND_FLUID:
+            continue
+        fi = diffused_field(mode, kind[i], rho[i], rho0[i], p[i], c0)
+        b11 = 0.0
+        b12 = 0.0
+        b22 = 0.0
+        sx = 0.0
+        sy = 0.0
+        for k in range(nstart[i], nstart[i + 1]):
+            j = nindex[k]
+            if not includes(mode, kind[j], phase[i], phase[j]):
+                continue
+            rx = x[i] - x[j]
+            ry = y[i] - y[j]
+            r2 = rx * rx + ry * ry
+            if r2 >= s2:
+                continue
+            fv = dw_over_r(np.sqrt(r2), h) * vol[j]
+            b11 -= rx * rx * fv
+            b12 -= rx * ry * fv
+            b22 -= ry * ry * fv
+            df = diffused_field(mode, kind[j], rho[j], rho0[j], p[j], c0) - fi
+            sx += df * rx * fv
+            sy += df * ry * fv
+        l11, l12, l22 = guarded_inverse(b11, b12, b22)
+        grad_x[i] = l11 * sx + l12 * sy
+        grad_y[i] = l12 * sx + l22 * sy
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def diffusion_pair(df: float, gsum_x: float, gsum_y: float, rx: float, ry: float, fv: float,
+                   corrected: bool) -> float:
+    """``psi_ij . grad_i W_ij V_j`` (Eq. 11) with ``df = f_j - f_i``, ``gsum = G_i + G_j``."""
+    term = -2.0 * df
+    if corrected:
+        term -= gsum_x * rx + gsum_y * ry
+    return term * fv

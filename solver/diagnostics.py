@@ -1,0 +1,103 @@
+"""Conservation diagnostics and instability detection (SPEC §4.4).
+
+These checks run outside the fastmath kernels (which may assume finite numbers): they are the
+ones allowed to see a NaN, and they stop the run with a message that names the quantity, the
+particle, the time and the likely cause.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .config import Numerics, Physics
+from .particles import KIND_FLUID, ParticleSet
+
+
+@dataclass
+class FailureInfo:
+    """What stopped a run: quantity, particle id and position, time, step and likely cause."""
+
+    quantity: str
+    particle_id: int
+    position: tuple[float, float]
+    t: float
+    step: int
+    value: float
+    cause: str
+
+
+class SimulationError(RuntimeError):
+    """A run stopped by its own checks; ``info`` says why and ``summary`` holds what was done."""
+
+    def __init__(self, info: FailureInfo) -> None:
+        self.info = info
+        self.summary = None
+        super().__init__(
+            f"unstable run: {info.quantity} = {info.value:.4g} at particle {info.particle_id} "
+            f"(x = {info.position[0]:.4f}, y = {info.position[1]:.4f} m) at t = {info.t:.5f} s "
+            f"(step {info.step}); likely cause: {info.cause}"
+        )
+
+
+def likely_cause(physics: Physics, numerics: Numerics, quantity: str) -> str:
+    """A short diagnosis from the settings; the classification of issue-level stability maps
+    relies on these words being stable."""
+    if quantity.startswith("wall penetration"):
+        return ("particles crossed a wall: the ghost pressure did not hold them (near-wall "
+                "density error, e.g. an uncorrected diffusion term compacting the bottom rows)")
+    if numerics.cfl > 1.5:
+        return (f"time step above the RK4 acoustic stability range (cfl = {numerics.cfl}; "
+                "1.25 is the paper's value)")
+    if physics.density_diffusion == "molteni":
+        return ("density diffusion of the real density across a phase interface "
+                "(density_diffusion = molteni diffuses the density jump itself)")
+    if physics.density_diffusion == "none" or numerics.delta == 0.0:
+        return "no density diffusion: acoustic pressure noise is not damped"
+    return "unresolved growth; inspect the particle state near the reported position"
+
+
+def _fail(pt: ParticleSet, i: int, quantity: str, value: float, t: float, step: int,
+          physics: Physics, numerics: Numerics) -> SimulationError:
+    return SimulationError(FailureInfo(
+        quantity=quantity, particle_id=int(pt.ids[i]),
+        position=(float(pt.x[i]), float(pt.y[i])), t=t, step=step, value=float(value),
+        cause=likely_cause(physics, numerics, quantity)))
+
+
+def check_state(pt: ParticleSet, t: float, step: int, physics: Physics,
+                numerics: Numerics) -> None:
+    """Raise :class:`SimulationError` on a non-finite value, a density deviation beyond
+    ``max_density_deviation`` or a speed beyond ``max_mach c0``."""
+    fluid = pt.kind == KIND_FLUID
+    for name in ("x", "y", "u", "v", "rho"):
+        arr = getattr(pt, name)
+        bad = ~np.isfinite(arr) & fluid
+        if bad.any():
+            i = int(np.flatnonzero(bad)[0])
+            raise _fail(pt, i, f"non-finite {name}", float(arr[i]), t, step, physics, numerics)
+    dev = np.where(fluid, np.abs(pt.rho - pt.rho0) / np.where(fluid, pt.rho0, 1.0), 0.0)
+    i = int(np.argmax(dev))
+    if dev[i] > numerics.max_density_deviation:
+        raise _fail(pt, i, "|rho - rho0| / rho0", dev[i], t, step, physics, numerics)
+    speed = np.where(fluid, np.hypot(pt.u, pt.v), 0.0)
+    i = int(np.argmax(speed))
+    if speed[i] > numerics.max_mach * numerics.c0_m_s:
+        raise _fail(pt, i, "speed |u| (m/s)", speed[i], t, step, physics, numerics)
+
+
+def conservation(pt: ParticleSet, gravity: tuple[float, float]) -> dict[str, float]:
+    """Mass, momentum, kinetic and potential energy of the fluid particles (per unit width)."""
+    f = pt.kind == KIND_FLUID
+    m, u, v = pt.mass[f], pt.u[f], pt.v[f]
+    return {
+        "mass_kg_m": float(m.sum()),
+        "momentum_x": float((m * u).sum()),
+        "momentum_y": float((m * v).sum()),
+        "kinetic_j_m": float(0.5 * (m * (u * u + v * v)).sum()),
+        "potential_j_m": float(-(m * (gravity[0] * pt.x[f] + gravity[1] * pt.y[f])).sum()),
+        "max_density_deviation": float(
+            np.max(np.abs(pt.rho[f] - pt.rho0[f]) / pt.rho0[f], initial=0.0)),
+        "n_fluid": int(f.sum()),
+    }

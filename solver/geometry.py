@@ -1,0 +1,188 @@
+"""Walls as polylines, ghost (dummy) layers inside them, and lattice filling (SPEC §2.1).
+
+A wall is a polyline with the fluid on its left (walk it with the fluid on your left hand). Its
+segments carry outward normals pointing into the fluid. Ghost particles fill the solid side up to
+``n_layers`` spacings deep; the signed distance (positive on the fluid side) decides what is solid.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from matplotlib.path import Path
+from numba import njit
+
+from .config import ConfigError
+
+
+@dataclass(frozen=True)
+class Wall:
+    """A solid boundary: polyline vertices (k, 2) with the fluid on the left."""
+
+    vertices: np.ndarray
+
+    def __post_init__(self) -> None:
+        v = np.asarray(self.vertices, dtype=float)
+        if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 2:
+            raise ConfigError(f"a wall needs at least two (x, y) vertices, got shape {v.shape}")
+        if np.any(np.hypot(*np.diff(v, axis=0).T) <= 0.0):
+            raise ConfigError("a wall has two coincident consecutive vertices")
+        object.__setattr__(self, "vertices", v)
+
+    @property
+    def segments(self) -> np.ndarray:
+        """Array (n_seg, 4) of x0, y0, x1, y1."""
+        v = self.vertices
+        return np.hstack([v[:-1], v[1:]])
+
+
+def segment_table(walls: list[Wall]) -> np.ndarray:
+    """All wall segments as one (n, 7) table: x0, y0, x1, y1, wall id, has-prev, has-next."""
+    rows = []
+    for k, wall in enumerate(walls):
+        seg = wall.segments
+        n = len(seg)
+        for s in range(n):
+            rows.append([*seg[s], k, 1.0 if s > 0 else 0.0, 1.0 if s < n - 1 else 0.0])
+    return np.array(rows, dtype=float).reshape(-1, 7)
+
+
+@njit(cache=True)
+def _signed_distance_point(px: float, py: float, seg: np.ndarray) -> tuple[float, int]:
+    """Signed distance to the nearest segment (positive on the fluid side) and its index.
+
+    At a shared vertex the side is judged by the vertex pseudo-normal (sum of the two segment
+    normals), which is what keeps convex and concave corners right.
+    """
+    best = 1e300
+    best_k = -1
+    best_t = 0.0
+    for k in range(seg.shape[0]):
+        x0, y0, x1, y1 = seg[k, 0], seg[k, 1], seg[k, 2], seg[k, 3]
+        tx, ty = x1 - x0, y1 - y0
+        ll = tx * tx + ty * ty
+        t = ((px - x0) * tx + (py - y0) * ty) / ll
+        t = min(max(t, 0.0), 1.0)
+        cx, cy = x0 + t * tx, y0 + t * ty
+        d2 = (px - cx) ** 2 + (py - cy) ** 2
+        if d2 < best - 1e-18:
+            best, best_k, best_t = d2, k, t
+    if best_k < 0:
+        return 1e300, -1
+    x0, y0, x1, y1 = seg[best_k, 0], seg[best_k, 1], seg[best_k, 2], seg[best_k, 3]
+    ll = np.hypot(x1 - x0, y1 - y0)
+    nx, ny = -(y1 - y0) / ll, (x1 - x0) / ll
+    if best_t <= 0.0 and seg[best_k, 5] > 0.5:
+        p = seg[best_k - 1]
+        lp = np.hypot(p[2] - p[0], p[3] - p[1])
+        nx, ny = nx - (p[3] - p[1]) / lp, ny + (p[2] - p[0]) / lp
+        cx, cy = x0, y0
+    elif best_t >= 1.0 and seg[best_k, 6] > 0.5:
+        q = seg[best_k + 1]
+        lq = np.hypot(q[2] - q[0], q[3] - q[1])
+        nx, ny = nx - (q[3] - q[1]) / lq, ny + (q[2] - q[0]) / lq
+        cx, cy = x1, y1
+    else:
+        cx, cy = x0 + best_t * (x1 - x0), y0 + best_t * (y1 - y0)
+    d = np.sqrt(best)
+    side = (px - cx) * nx + (py - cy) * ny
+    return (d if side >= 0.0 else -d), best_k
+
+
+@njit(cache=True)
+def signed_distance_many(px: np.ndarray, py: np.ndarray, seg: np.ndarray) -> np.ndarray:
+    """Signed distance of many points to a segment table (see :func:`segment_table`)."""
+    out = np.empty(px.shape[0])
+    for i in range(px.shape[0]):
+        out[i], _ = _signed_distance_point(px[i], py[i], seg)
+    return out
+
+
+def signed_distance(points: np.ndarray, walls: list[Wall]) -> np.ndarray:
+    """Signed distance (m) of points (n, 2) to the union of walls; +inf when there are none."""
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if not walls:
+        return np.full(len(pts), np.inf)
+    return signed_distance_many(pts[:, 0].copy(), pts[:, 1].copy(), segment_table(walls))
+
+
+@dataclass(frozen=True)
+class GhostLayer:
+    """Fixed dummy particles: positions (n, 2) and unit normals (n, 2) into the fluid."""
+
+    positions: np.ndarray
+    normals: np.ndarray
+
+
+def build_ghosts(walls: list[Wall], dx: float, n_layers: int = 4) -> GhostLayer:
+    """Ghost particles along every wall segment (SPEC §2.1 steps 1-3).
+
+    Candidates ``a + (i + 1/2) dx t - (l + 1/2) dx n`` for l < n_layers; a segment that joins
+    another is extended by ``n_layers dx`` at that end so corners fill. Candidates must lie on the
+    solid side and within ``n_layers dx`` of the wall; longer segments go first and a candidate
+    closer than 0.6 dx to an accepted ghost is dropped (merges overlaps at concave corners).
+    """
+    if not dx > 0.0:
+        raise ConfigError(f"dx must be > 0, got {dx}")
+    seg = segment_table(walls)
+    if len(seg) == 0:
+        return GhostLayer(np.zeros((0, 2)), np.zeros((0, 2)))
+    lengths = np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1])
+    accepted: list[np.ndarray] = []
+    normals: list[np.ndarray] = []
+    occupied: dict[tuple[int, int], list[np.ndarray]] = {}
+    cell = 0.6 * dx
+    for k in np.argsort(-lengths, kind="stable"):
+        x0, y0, x1, y1 = seg[k, :4]
+        t = np.array([x1 - x0, y1 - y0]) / lengths[k]
+        n = np.array([-t[1], t[0]])
+        ext0 = n_layers * dx if seg[k, 5] > 0.5 else 0.0
+        ext1 = n_layers * dx if seg[k, 6] > 0.5 else 0.0
+        # Anchor the row at a joined end so that it lines up with the neighbouring segment's
+        # ghosts (and with a fluid lattice started at that corner) whatever the length.
+        anchor, sign = (np.array([x0, y0]), 1.0)
+        if seg[k, 5] < 0.5 and seg[k, 6] > 0.5:
+            anchor, sign, ext0, ext1 = np.array([x1, y1]), -1.0, ext1, ext0
+        s = np.arange(-ext0, lengths[k] + ext1 - 1e-12 * dx, dx) + 0.5 * dx
+        s = s[s < lengths[k] + ext1]
+        layers = (np.arange(n_layers) + 0.5) * dx
+        S, Lr = np.meshgrid(s, layers, indexing="ij")
+        cand = anchor + sign * S.reshape(-1, 1) * t - Lr.reshape(-1, 1) * n
+        sd = signed_distance(cand, walls)
+        keep = (sd < 0.0) & (sd > -n_layers * dx)
+        for p in cand[keep]:
+            key = (int(np.floor(p[0] / cell)), int(np.floor(p[1] / cell)))
+            near = False
+            for ix in (key[0] - 1, key[0], key[0] + 1):
+                for iy in (key[1] - 1, key[1], key[1] + 1):
+                    for q in occupied.get((ix, iy), ()):
+                        if (p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 < cell * cell:
+                            near = True
+            if not near:
+                occupied.setdefault(key, []).append(p)
+                accepted.append(p)
+                normals.append(n)
+    return GhostLayer(np.array(accepted).reshape(-1, 2), np.array(normals).reshape(-1, 2))
+
+
+def lattice_points(polygon: np.ndarray, dx: float, walls: list[Wall] | None = None,
+                   origin: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+    """Cartesian lattice points ``origin + ((i + 1/2) dx, (j + 1/2) dx)`` inside a polygon.
+
+    Points closer than dx/2 to a wall are dropped (SPEC §2.1 step 4).
+    """
+    if not dx > 0.0:
+        raise ConfigError(f"dx must be > 0, got {dx}")
+    poly = np.asarray(polygon, dtype=float)
+    lo, hi = poly.min(axis=0), poly.max(axis=0)
+    i0 = np.floor((lo - origin) / dx).astype(int) - 1
+    i1 = np.ceil((hi - origin) / dx).astype(int) + 1
+    xs = origin[0] + (np.arange(i0[0], i1[0]) + 0.5) * dx
+    ys = origin[1] + (np.arange(i0[1], i1[1]) + 0.5) * dx
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    pts = np.column_stack([X.ravel(), Y.ravel()])
+    pts = pts[Path(poly).contains_points(pts)]
+    if walls:
+        pts = pts[signed_distance(pts, walls) >= 0.5 * dx - 1e-9 * dx]
+    return pts

@@ -1,0 +1,130 @@
+"""Cell-sorted particles and Verlet neighbour lists with a skin (SPEC §4.1 step 0).
+
+Particles are reordered by cell (row-major, cells of side ``2h + skin``) so that neighbours are
+near in memory, then every particle gets the list of particles within ``2h + skin`` in CSR form.
+The list stays valid for all RK stages and for as many steps as no two particles have closed in
+by more than the skin; :meth:`NeighbourList.is_stale` tells when to rebuild.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit, prange
+
+
+@dataclass
+class NeighbourList:
+    """``index[start[i]:start[i+1]]`` are the candidates of i (j != i, within ``radius``)."""
+
+    start: np.ndarray
+    index: np.ndarray
+    radius: float
+    support: float
+    x_built: np.ndarray
+    y_built: np.ndarray
+
+    @property
+    def skin_length(self) -> float:
+        """How far two particles may close in on each other before the list is stale."""
+        return self.radius - self.support
+
+    def max_drift(self, x: np.ndarray, y: np.ndarray) -> float:
+        """Largest displacement of a particle since the list was built."""
+        if len(x) == 0:
+            return 0.0
+        return float(np.sqrt(np.max((x - self.x_built) ** 2 + (y - self.y_built) ** 2)))
+
+    def is_stale(self, x: np.ndarray, y: np.ndarray) -> bool:
+        return 2.0 * self.max_drift(x, y) >= self.skin_length
+
+    @property
+    def n_pairs(self) -> int:
+        return int(self.start[-1])
+
+
+def cell_layout(bounds: tuple[float, float, float, float], size: float
+                ) -> tuple[float, float, int, int]:
+    """Origin and cell counts of square cells of side ``size`` covering ``bounds``."""
+    xmin, xmax, ymin, ymax = bounds
+    ncx = max(1, int(np.ceil((xmax - xmin) / size)))
+    ncy = max(1, int(np.ceil((ymax - ymin) / size)))
+    return xmin, ymin, ncx, ncy
+
+
+@njit(cache=True)
+def cell_index(x: np.ndarray, y: np.ndarray, x0: float, y0: float, size: float, ncx: int,
+               ncy: int) -> np.ndarray:
+    """Row-major cell number of every point; points outside are clamped to the border cells."""
+    n = x.shape[0]
+    c = np.empty(n, dtype=np.int64)
+    for i in range(n):
+        ix = min(max(int(np.floor((x[i] - x0) / size)), 0), ncx - 1)
+        iy = min(max(int(np.floor((y[i] - y0) / size)), 0), ncy - 1)
+        c[i] = iy * ncx + ix
+    return c
+
+
+@njit(inline="always", cache=True)
+def _row_range(cell_start: np.ndarray, cell: int, ncx: int, ncy: int, drow: int
+               ) -> tuple[int, int]:
+    """Index range of the cells (cx-1 .. cx+1) in row ``cy + drow`` (contiguous once sorted)."""
+    cy = cell // ncx + drow
+    if cy < 0 or cy >= ncy:
+        return 0, 0
+    cx = cell % ncx
+    return cell_start[cy * ncx + max(cx - 1, 0)], cell_start[cy * ncx + min(cx + 1, ncx - 1) + 1]
+
+
+@njit(parallel=True, cache=True)
+def _count(x: np.ndarray, y: np.ndarray, cell: np.ndarray, cell_start: np.ndarray, ncx: int,
+           ncy: int, r2max: float, counts: np.ndarray) -> None:
+    for i in prange(x.shape[0]):
+        c = 0
+        for drow in range(-1, 2):
+            lo, hi = _row_range(cell_start, cell[i], ncx, ncy, drow)
+            for j in range(lo, hi):
+                if j != i and (x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2 < r2max:
+                    c += 1
+        counts[i] = c
+
+
+@njit(parallel=True, cache=True)
+def _fill(x: np.ndarray, y: np.ndarray, cell: np.ndarray, cell_start: np.ndarray, ncx: int,
+          ncy: int, r2max: float, start: np.ndarray, index: np.ndarray) -> None:
+    for i in prange(x.shape[0]):
+        k = start[i]
+        for drow in range(-1, 2):
+            lo, hi = _row_range(cell_start, cell[i], ncx, ncy, drow)
+            for j in range(lo, hi):
+                if j != i and (x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2 < r2max:
+                    index[k] = j
+                    k += 1
+
+
+def sort_by_cell(x: np.ndarray, y: np.ndarray, bounds: tuple[float, float, float, float],
+                 size: float) -> np.ndarray:
+    """Stable order that groups particles by cell (apply it to every particle array)."""
+    x0, y0, ncx, ncy = cell_layout(bounds, size)
+    return np.argsort(cell_index(x, y, x0, y0, size, ncx, ncy), kind="stable")
+
+
+def build_neighbour_list(x: np.ndarray, y: np.ndarray, bounds: tuple[float, float, float, float],
+                         support: float, skin: float) -> NeighbourList:
+    """Neighbour list of already cell-sorted positions within ``support (1 + skin)``."""
+    radius = support * (1.0 + skin)
+    x0, y0, ncx, ncy = cell_layout(bounds, radius)
+    cell = cell_index(x, y, x0, y0, radius, ncx, ncy)
+    if len(cell) > 1 and np.any(np.diff(cell) < 0):
+        raise ValueError("build_neighbour_list needs particles sorted by cell (sort_by_cell)")
+    counts_cell = np.bincount(cell, minlength=ncx * ncy)
+    cell_start = np.zeros(ncx * ncy + 1, dtype=np.int64)
+    np.cumsum(counts_cell, out=cell_start[1:])
+    counts = np.zeros(len(x), dtype=np.int64)
+    _count(x, y, cell, cell_start, ncx, ncy, radius * radius, counts)
+    start = np.zeros(len(x) + 1, dtype=np.int64)
+    np.cumsum(counts, out=start[1:])
+    index = np.empty(start[-1], dtype=np.int32)
+    _fill(x, y, cell, cell_start, ncx, ncy, radius * radius, start, index)
+    return NeighbourList(start, index, radius, support, x.copy(), y.copy())

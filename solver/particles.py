@@ -1,0 +1,109 @@
+"""Structure-of-arrays particle set (SPEC §0 particle sets).
+
+Physical (fluid) particles and fixed ghost particles share one set of flat arrays so that a single
+cell-sorted order serves every pair loop; ``kind`` tells them apart.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+KIND_FLUID = 0
+KIND_GHOST = 1
+
+
+@dataclass
+class ParticleSet:
+    """Flat float64/int arrays of equal length.
+
+    ``eta`` is the dynamic viscosity (Pa s) of each particle; ``nx, ny`` are ghost normals into
+    the fluid; ``uw, vw`` the wall velocity at a ghost; ``vol`` is m/rho for fluid particles and
+    dx^2 for ghosts (SPEC §0).
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    rho: np.ndarray
+    rho0: np.ndarray
+    mass: np.ndarray
+    eta: np.ndarray
+    vol: np.ndarray
+    nx: np.ndarray
+    ny: np.ndarray
+    uw: np.ndarray
+    vw: np.ndarray
+    phase: np.ndarray
+    kind: np.ndarray
+    ids: np.ndarray
+
+    def __post_init__(self) -> None:
+        n = len(self.x)
+        for f in fields(self):
+            arr = getattr(self, f.name)
+            if len(arr) != n:
+                raise ValueError(f"particle array {f.name!r} has length {len(arr)}, expected {n}")
+
+    def __len__(self) -> int:
+        return len(self.x)
+
+    @property
+    def n_fluid(self) -> int:
+        return int(np.count_nonzero(self.kind == KIND_FLUID))
+
+    def take(self, index: np.ndarray) -> None:
+        """Reorder (or subset) every array in place by an index array."""
+        for f in fields(self):
+            setattr(self, f.name, np.ascontiguousarray(getattr(self, f.name)[index]))
+
+
+def make_particles(
+    fluid_xy: np.ndarray,
+    fluid_phase: np.ndarray,
+    rho0_of_phase: np.ndarray,
+    eta_of_phase: np.ndarray,
+    dx: float,
+    ghost_xy: np.ndarray,
+    ghost_normals: np.ndarray,
+    rho_init: np.ndarray | None = None,
+) -> ParticleSet:
+    """Fluid particles of volume dx^2 (mass rho0 dx^2, SPEC §1.2) followed by fixed ghosts.
+
+    ``rho_init`` lets a hydrostatic start set the density while the mass stays ``rho0 dx^2``.
+    """
+    nf, ng = len(fluid_xy), len(ghost_xy)
+    phase = np.asarray(fluid_phase, dtype=np.int32)
+    rho0 = np.asarray(rho0_of_phase, dtype=float)[phase]
+    rho = rho0.copy() if rho_init is None else np.asarray(rho_init, dtype=float)
+    mass = rho0 * dx * dx
+
+    def cat(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        return np.ascontiguousarray(np.concatenate([a, b]))
+
+    zeros_g = np.zeros(ng)
+    fxy = np.asarray(fluid_xy, dtype=float).reshape(-1, 2)
+    gxy = np.asarray(ghost_xy, dtype=float).reshape(-1, 2)
+    gn = np.asarray(ghost_normals, dtype=float).reshape(-1, 2)
+    return ParticleSet(
+        x=cat(fxy[:, 0], gxy[:, 0]),
+        y=cat(fxy[:, 1], gxy[:, 1]),
+        u=np.zeros(nf + ng),
+        v=np.zeros(nf + ng),
+        rho=cat(rho, zeros_g),
+        rho0=cat(rho0, zeros_g),
+        mass=cat(mass, zeros_g),
+        eta=cat(np.asarray(eta_of_phase, dtype=float)[phase], zeros_g),
+        vol=cat(mass / rho, np.full(ng, dx * dx)),
+        nx=cat(np.zeros(nf), gn[:, 0]),
+        ny=cat(np.zeros(nf), gn[:, 1]),
+        uw=np.zeros(nf + ng),
+        vw=np.zeros(nf + ng),
+        phase=cat(phase, np.full(ng, -1, dtype=np.int32)).astype(np.int32),
+        kind=cat(np.full(nf, KIND_FLUID, np.int8), np.full(ng, KIND_GHOST, np.int8)).astype(
+            np.int8
+        ),
+        ids=np.arange(nf + ng, dtype=np.int64),
+    )

@@ -1,0 +1,87 @@
+"""One fused pass over the neighbours: continuity and momentum rates of every fluid particle.
+
+The pair terms live in :mod:`solver.continuity`, :mod:`solver.momentum` and
+:mod:`solver.density_diffusion`; fusing them keeps one neighbour traversal per RK stage (plus
+the ghost pass and, at stage 1, the gradient pass of the corrected diffusion forms).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit, prange
+
+from .continuity import divergence_pair
+from .density_diffusion import NONE, diffused_field, diffusion_pair, includes, is_corrected
+from .kernels import dw_over_r
+from .momentum import harmonic_viscosity, pressure_pair, viscous_pair
+from .particles import KIND_FLUID
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def fluid_rates(x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray, rho: np.ndarray,
+                rho0: np.ndarray, p: np.ndarray, vol: np.ndarray, eta: np.ndarray,
+                phase: np.ndarray, kind: np.ndarray, uw: np.ndarray, vw: np.ndarray,
+                uvx: np.ndarray, uvy: np.ndarray, grad_x: np.ndarray, grad_y: np.ndarray,
+                nstart: np.ndarray, nindex: np.ndarray, h: float, gx: float, gy: float,
+                c0: float, delta: float, mode: int, refresh_diffusion: bool,
+                diffusion: np.ndarray, ax: np.ndarray, ay: np.ndarray, drho: np.ndarray
+                ) -> None:
+    """Accelerations (Eq. 17) and density rates (Eq. 6).
+
+    With ``refresh_diffusion`` the diffusion term D_i (Eq. 6) is evaluated in the same pass and
+    stored in ``diffusion``, which later stages reuse (frozen D). Ghost neighbours show
+    ``(uw, vw)`` to continuity, ``(uvx, uvy)`` to viscosity and take the viscosity of i.
+    """
+    s2 = 4.0 * h * h
+    diffuse = refresh_diffusion and mode != NONE and delta > 0.0
+    corrected = is_corrected(mode)
+    dcoef = delta * h * c0
+    for i in prange(x.shape[0]):
+        if kind[i] != KIND_FLUID:
+            continue
+        ui = u[i]
+        vi = v[i]
+        pi = p[i]
+        etai = eta[i]
+        fi = diffused_field(mode, kind[i], rho[i], rho0[i], pi, c0)
+        fx = 0.0
+        fy = 0.0
+        div = 0.0
+        dsum = 0.0
+        for k in range(nstart[i], nstart[i + 1]):
+            j = nindex[k]
+            rx = x[i] - x[j]
+            ry = y[i] - y[j]
+            r2 = rx * rx + ry * ry
+            if r2 >= s2:
+                continue
+            fv = dw_over_r(np.sqrt(r2), h) * vol[j]
+            if kind[j] == KIND_FLUID:
+                ucx = u[j]
+                ucy = v[j]
+                uvj = u[j]
+                vvj = v[j]
+                etaij = harmonic_viscosity(etai, eta[j])
+            else:
+                ucx = uw[j]
+                ucy = vw[j]
+                uvj = uvx[j]
+                vvj = uvy[j]
+                etaij = 2.0 * etai
+            div += divergence_pair(ucx - ui, ucy - vi, fv, rx, ry)
+            px, py = pressure_pair(pi, p[j], fv, rx, ry)
+            vx, vy = viscous_pair(etaij, fv, r2, h, ui - uvj, vi - vvj)
+            fx += px + vx
+            fy += py + vy
+            if diffuse and includes(mode, kind[j], phase[i], phase[j]):
+                df = diffused_field(mode, kind[j], rho[j], rho0[j], p[j], c0) - fi
+                dsum += diffusion_pair(df, grad_x[i] + grad_x[j], grad_y[i] + grad_y[j], rx, ry,
+                                       fv, corrected)
+        if diffuse:
+            diffusion[i] = dcoef * dsum
+        elif refresh_diffusion:
+            diffusion[i] = 0.0
+        inv_rho = 1.0 / rho[i]
+        ax[i] = fx * inv_rho + gx
+        ay[i] = fy * inv_rho + gy
+        drho[i] = -rho[i] * div + diffusion[i]
