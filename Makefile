@@ -1,0 +1,38 @@
+# Every target does its own set-up: a .venv with the package and its pinned dependencies.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed-stamp
+TIER ?= standard
+
+.PHONY: venv test validate report bench lint list clean
+
+$(STAMP): pyproject.toml constraints.txt
+	$(PY) -m venv $(VENV)
+	$(BIN)/python -m pip install -q --upgrade pip
+	$(BIN)/python -m pip install -q -c constraints.txt -e ".[dev]"
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+validate: $(STAMP)
+	$(BIN)/landslide-vv validate --tier $(TIER)
+
+report: $(STAMP)
+	$(BIN)/landslide-vv report
+
+list: $(STAMP)
+	$(BIN)/landslide-vv list
+
+bench: $(STAMP)
+	$(BIN)/python -m pytest benchmarks -q --benchmark-only --benchmark-disable-gc -p no:cacheprovider -o addopts=""
+	$(BIN)/python -m benchmarks.throughput
+
+lint: $(STAMP)
+	$(BIN)/ruff check .
+
+clean:
+	rm -rf $(VENV) reports/site reports/runs .pytest_cache .benchmarks
