@@ -69,25 +69,37 @@ class Case(ABC):
         """What to record during the run."""
 
     @abstractmethod
-    def evaluate(self, params: Mapping[str, Any], scene: Scene, observers: list[Observer],
-                 summary: RunSummary) -> CaseOutput:
+    def evaluate(
+        self,
+        params: Mapping[str, Any],
+        scene: Scene,
+        observers: list[Observer],
+        summary: RunSummary,
+    ) -> CaseOutput:
         """Metrics and tables from the recorded data (also called for a failed run)."""
 
     # Parameter handling ----------------------------------------------------------------------
-    def resolve(self, tier: str = "smoke", dx: float | None = None,
-                variant: str | None = None, sets: Mapping[str, str] | None = None
-                ) -> dict[str, Any]:
+    def resolve(
+        self,
+        tier: str = "smoke",
+        dx: float | None = None,
+        variant: str | None = None,
+        sets: Mapping[str, str] | None = None,
+    ) -> dict[str, Any]:
         """Defaults, then tier, then variant, then ``--set`` strings, then ``dx``; checked."""
         if tier not in self.tiers:
-            raise CaseError(f"case {self.name!r} has no tier {tier!r}; tiers: "
-                            f"{', '.join(self.tiers)}")
+            raise CaseError(
+                f"case {self.name!r} has no tier {tier!r}; tiers: {', '.join(self.tiers)}"
+            )
         params = self.default_parameters()
         t = self.tiers[tier]
         params.update({"dx": t.dx_m, "t_end": t.t_end_s, **t.overrides})
         if variant is not None:
             if variant not in self.variants:
-                raise CaseError(f"case {self.name!r} has no variant {variant!r}; variants: "
-                                f"{', '.join(self.variants) or '(none)'}")
+                raise CaseError(
+                    f"case {self.name!r} has no variant {variant!r}; variants: "
+                    f"{', '.join(self.variants) or '(none)'}"
+                )
             params.update(self.variants[variant])
         for key, text in (sets or {}).items():
             params[key] = parse_value(self.name, key, text, params)
@@ -104,8 +116,9 @@ class Case(ABC):
 def parse_value(case: str, key: str, text: str, params: Mapping[str, Any]) -> Any:
     """Convert a ``--set`` string to the type of the parameter's default."""
     if key not in params:
-        raise CaseError(f"unknown parameter {key!r} for case {case!r}; known: "
-                        f"{', '.join(sorted(params))}")
+        raise CaseError(
+            f"unknown parameter {key!r} for case {case!r}; known: {', '.join(sorted(params))}"
+        )
     default = params[key]
     try:
         if isinstance(default, bool):
@@ -119,7 +132,8 @@ def parse_value(case: str, key: str, text: str, params: Mapping[str, Any]) -> An
         if isinstance(default, tuple | list):
             return tuple(float(v) for v in text.split(","))
     except ValueError:
-        raise CaseError(f"parameter {key!r} of case {case!r} expects a "
-                        f"{type(default).__name__} (default {default!r}), got {text!r}"
-                        ) from None
+        raise CaseError(
+            f"parameter {key!r} of case {case!r} expects a "
+            f"{type(default).__name__} (default {default!r}), got {text!r}"
+        ) from None
     return text

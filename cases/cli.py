@@ -7,8 +7,10 @@ import sys
 from pathlib import Path
 
 from cases.case import CaseError
+from cases.gate import DEFAULT_SELF_REFERENCE, DEFAULT_THRESHOLDS, main_check
 from cases.harness import DEFAULT_RUNS, run_case, variant_tag
 from cases.registry import CATALOGUE, get_case
+from reports.store import record_result
 from solver.config import ConfigError
 
 # Rough throughput for the cost estimate of `list` (fluid particle-steps per second on the
@@ -35,18 +37,22 @@ def cmd_list(_: argparse.Namespace) -> int:
             n = scene.particles.n_fluid
             dt = scene.numerics.cfl * scene.numerics.h_m / scene.numerics.c0_m_s
             cost = n * params["t_end"] / dt
-            print(f"  {tier_name:9s} dx = {tier.dx_m:<7g} m  t_end = {tier.t_end_s:<6g} s  "
-                  f"{n:>7d} particles  ~{cost:.2e} particle-steps  "
-                  f"~{cost / ESTIMATE_PARTICLE_STEPS_PER_S:.0f} s   {tier.description}")
+            print(
+                f"  {tier_name:9s} dx = {tier.dx_m:<7g} m  t_end = {tier.t_end_s:<6g} s  "
+                f"{n:>7d} particles  ~{cost:.2e} particle-steps  "
+                f"~{cost / ESTIMATE_PARTICLE_STEPS_PER_S:.0f} s   {tier.description}"
+            )
         if case.variants:
             print(f"  variants: {', '.join(case.variants)}")
     return 0
 
 
 def _print_result(result: dict, out: Path) -> None:
-    print(f"{result['case']} [{result['tier']}] {result['variant']}: status {result['status']}, "
-          f"{result['n_particles']} particles, {result['n_steps']} steps, "
-          f"{result['wall_s']:.1f} s wall -> {out / 'result.json'}")
+    print(
+        f"{result['case']} [{result['tier']}] {result['variant']}: status {result['status']}, "
+        f"{result['n_particles']} particles, {result['n_steps']} steps, "
+        f"{result['wall_s']:.1f} s wall -> {out / 'result.json'}"
+    )
     if result.get("failure"):
         print(f"  {result['failure']}")
     for ev in result["events"][:3]:
@@ -57,12 +63,14 @@ def _print_result(result: dict, out: Path) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     case = get_case(args.case)
-    params = case.resolve(args.tier, dx=args.dx, variant=args.variant,
-                          sets=_parse_sets(args.set))
-    out = Path(args.out) if args.out else DEFAULT_RUNS / case.name / args.tier / \
-        variant_tag(case, params, args.tier)
-    result = run_case(case, params, out, tier=args.tier, force=args.force,
-                      progress=not args.quiet)
+    params = case.resolve(args.tier, dx=args.dx, variant=args.variant, sets=_parse_sets(args.set))
+    out = (
+        Path(args.out)
+        if args.out
+        else DEFAULT_RUNS / case.name / args.tier / variant_tag(case, params, args.tier)
+    )
+    result = run_case(case, params, out, tier=args.tier, force=args.force, progress=not args.quiet)
+    record_result(result, args.history)
     _print_result(result, out)
     return 3 if result["status"] == "unstable" else 0
 
@@ -79,18 +87,25 @@ def cmd_validate(args: argparse.Namespace) -> int:
         for entry in case.validation_matrix:
             params = case.resolve(args.tier, sets={k: str(v) for k, v in entry.items()})
             out = runs / case.name / args.tier / variant_tag(case, params, args.tier)
-            result = run_case(case, params, out, tier=args.tier, force=args.force,
-                              progress=not args.quiet)
+            result = run_case(
+                case, params, out, tier=args.tier, force=args.force, progress=not args.quiet
+            )
+            record_result(result, args.history)
             n_unstable += result["status"] == "unstable"
-            print(f"{name} [{args.tier}] {result['variant']}: {result['status']} "
-                  f"({result['wall_s']:.1f} s)", flush=True)
+            print(
+                f"{name} [{args.tier}] {result['variant']}: {result['status']} "
+                f"({result['wall_s']:.1f} s)",
+                flush=True,
+            )
     if not args.no_report:
         from reports.build import build_site
 
         index = build_site(runs, Path(args.site))
         print(f"report: {index}")
-    print(f"validate: done ({n_unstable} run(s) stopped by their stability checks, as "
-          "recorded in their results)")
+    print(
+        f"validate: done ({n_unstable} run(s) stopped by their stability checks, as "
+        "recorded in their results)"
+    )
     return 0
 
 
@@ -99,6 +114,19 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     print(build_site(Path(args.runs), Path(args.site)))
     return 0
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    return main_check(
+        history=args.history,
+        tier=args.tier,
+        do_bless=args.bless,
+        thresholds_path=args.thresholds,
+        self_reference_path=args.self_reference,
+        runs_dir=args.runs,
+        spread_from=args.spread_from,
+        show_all=args.all,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -114,6 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--out")
     r.add_argument("--force", action="store_true", help="recompute even if inputs match")
     r.add_argument("--quiet", action="store_true")
+    r.add_argument("--history", help="result store (default reports/history.sqlite)")
     v = sub.add_parser("validate", help="run the validation matrix of every case and report")
     v.add_argument("--tier", default="standard")
     v.add_argument("--cases", nargs="*")
@@ -122,12 +151,43 @@ def main(argv: list[str] | None = None) -> int:
     v.add_argument("--force", action="store_true")
     v.add_argument("--no-report", action="store_true")
     v.add_argument("--quiet", action="store_true")
+    v.add_argument("--history", help="result store (default reports/history.sqlite)")
     rep = sub.add_parser("report", help="write the HTML report from the recorded runs")
     rep.add_argument("--runs", default=str(DEFAULT_RUNS))
     rep.add_argument("--site", default=str(DEFAULT_RUNS.parent / "site"))
+    c = sub.add_parser(
+        "check",
+        help="regression gate: latest results against self-references "
+        "and experiment thresholds (exit 1 on a regression)",
+    )
+    c.add_argument(
+        "--history",
+        help="result store (default: $LANDSLIDE_VV_HISTORY, else reports/history.sqlite)",
+    )
+    c.add_argument("--tier", default="smoke")
+    c.add_argument(
+        "--bless",
+        action="store_true",
+        help="write the latest --tier results as the new self-reference",
+    )
+    c.add_argument(
+        "--spread-from",
+        nargs=2,
+        metavar=("RUNS_A", "RUNS_B"),
+        help="with --bless: two run folders of the same inputs; rel_tol from their measured spread",
+    )
+    c.add_argument("--thresholds", default=str(DEFAULT_THRESHOLDS))
+    c.add_argument("--self-reference", default=str(DEFAULT_SELF_REFERENCE))
+    c.add_argument("--runs", help="first record every result.json below this folder")
+    c.add_argument("--all", action="store_true", help="list passing checks too")
     args = ap.parse_args(argv)
-    handlers = {"list": cmd_list, "run": cmd_run, "validate": cmd_validate,
-                "report": cmd_report}
+    handlers = {
+        "list": cmd_list,
+        "run": cmd_run,
+        "validate": cmd_validate,
+        "report": cmd_report,
+        "check": cmd_check,
+    }
     try:
         return handlers[args.command](args)
     except (CaseError, ConfigError) as err:

@@ -34,11 +34,16 @@ DEFAULT_RUNS = REPO_ROOT / "reports" / "runs"
 def git_commit() -> str:
     """Commit of the working tree (with ``-dirty`` when it has local changes), or 'unknown'."""
     try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True,
-                             text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               cwd=REPO_ROOT, capture_output=True, text=True,
-                               check=True).stdout.strip()
+        sha = subprocess.run(
+            ["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, check=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--untracked-files=no"],
+            cwd=REPO_ROOT,
+            capture_output=True,
+            text=True,
+            check=True,
+        ).stdout.strip()
         return sha + ("-dirty" if dirty else "")
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
@@ -54,8 +59,10 @@ def solver_fingerprint() -> str:
 
 def input_hash(case: Case, params: Mapping[str, Any]) -> str:
     """Identity of a run: case, every parameter and the solver source."""
-    blob = json.dumps({"case": case.name, "params": _jsonable(params),
-                       "solver": solver_fingerprint()}, sort_keys=True)
+    blob = json.dumps(
+        {"case": case.name, "params": _jsonable(params), "solver": solver_fingerprint()},
+        sort_keys=True,
+    )
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
@@ -94,8 +101,15 @@ def _write_csv_atomic(path: Path, frame: Any) -> None:
     os.replace(tmp, path)
 
 
-def run_case(case: Case, params: Mapping[str, Any], out_dir: Path, *, tier: str,
-             force: bool = False, progress: bool = True) -> dict[str, Any]:
+def run_case(
+    case: Case,
+    params: Mapping[str, Any],
+    out_dir: Path,
+    *,
+    tier: str,
+    force: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
     """Run (or reuse) one case run; returns the content of its ``result.json``."""
     out_dir = Path(out_dir)
     digest = input_hash(case, params)
@@ -141,7 +155,8 @@ def run_case(case: Case, params: Mapping[str, Any], out_dir: Path, *, tier: str,
         "sim_wall_s": summary.wall_s,
         "particle_steps": summary.particle_steps,
         "particle_steps_per_s": summary.particle_steps / summary.wall_s
-        if summary.wall_s > 0 else 0.0,
+        if summary.wall_s > 0
+        else 0.0,
         "dt_limiters": dict(summary.limiters),
         "parameters": dict(params),
         "metrics": output.metrics,
@@ -153,8 +168,11 @@ def run_case(case: Case, params: Mapping[str, Any], out_dir: Path, *, tier: str,
         "git_commit": git_commit(),
         "input_hash": digest,
         "started_utc": started,
-        "machine": {"host": socket.gethostname(), "platform": platform.platform(),
-                    "cpus": os.cpu_count()},
+        "machine": {
+            "host": socket.gethostname(),
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+        },
     }
     write_json_atomic(result_path, result)
     return result

@@ -50,8 +50,14 @@ class TankHydrostatics:
     ``c0 = inf`` gives the incompressible state (used to place a lattice at the right levels).
     """
 
-    def __init__(self, tank: np.ndarray, layers: list[Layer], gravity: tuple[float, float],
-                 c0: float, gamma: float = 1.0) -> None:
+    def __init__(
+        self,
+        tank: np.ndarray,
+        layers: list[Layer],
+        gravity: tuple[float, float],
+        c0: float,
+        gamma: float = 1.0,
+    ) -> None:
         self.tank = np.asarray(tank, dtype=float)
         self.layers = list(layers)
         self.g = float(np.hypot(*gravity))
@@ -71,8 +77,9 @@ class TankHydrostatics:
             return rho0 + np.asarray(p) / self.c0**2
         return rho0 * (1.0 + self.gamma * np.asarray(p) / b) ** (1.0 / self.gamma)
 
-    def _pressure_below(self, p_top: float, dzeta: np.ndarray | float, rho0: float
-                        ) -> np.ndarray | float:
+    def _pressure_below(
+        self, p_top: float, dzeta: np.ndarray | float, rho0: float
+    ) -> np.ndarray | float:
         """Pressure a height ``dzeta`` below a level at ``p_top`` inside one layer (exact)."""
         dz = np.asarray(dzeta, dtype=float)
         if not np.isfinite(self.c0):
@@ -99,8 +106,9 @@ class TankHydrostatics:
         for layer in reversed(self.layers[1:]):
             z_hi, p_hi = tops[-1], p_tops[-1]
 
-            def excess(z_lo: float, z_hi: float = z_hi, p_hi: float = p_hi,
-                       layer: Layer = layer) -> float:
+            def excess(
+                z_lo: float, z_hi: float = z_hi, p_hi: float = p_hi, layer: Layer = layer
+            ) -> float:
                 return self._layer_mass(z_lo, z_hi, p_hi, layer.rho0) - layer.mass_kg_m
 
             lo = self.zeta_min
@@ -113,8 +121,9 @@ class TankHydrostatics:
         def bottom_excess(zeta_s: float) -> float:
             tops, p_tops = self._stack_from_top(zeta_s)
             layer = self.layers[0]
-            return self._layer_mass(self.zeta_min, tops[-1], p_tops[-1], layer.rho0) - \
-                layer.mass_kg_m
+            return (
+                self._layer_mass(self.zeta_min, tops[-1], p_tops[-1], layer.rho0) - layer.mass_kg_m
+            )
 
         zeta_s = brentq(bottom_excess, self.zeta_min + 1e-9, self.zeta_max, xtol=1e-14)
         tops, p_tops = self._stack_from_top(zeta_s)
@@ -155,23 +164,27 @@ class TankHydrostatics:
         """Exact pressure at points (n, 2)."""
         return self.pressure_at_level(self.height(points))
 
-    def mass_table(self, n: int = 4001) -> tuple[np.ndarray, np.ndarray]:
+    def mass_table(self, n: int = 2001) -> tuple[np.ndarray, np.ndarray]:
         """Levels from the bottom to the surface and the mass (kg/m) below each.
 
-        Cumulative trapezoid on ``n`` levels: the integrand is smooth within each layer and the
-        width only kinks where the level passes a tank corner, so the relative error is of
-        order ``(dzeta / H)^2``, about 1e-7 at the default n.
+        Cumulative trapezoid over each layer separately, so the density jump at an interface
+        falls on a node; within a layer the integrand is smooth except where the width kinks at
+        a tank corner, so the relative error is of order ``(dzeta / H)^2`` (about 1e-7 here).
         """
-        z = np.linspace(self.zeta_min, self.surface_level, n)
-        p = self.pressure_at_level(z)
-        rho = np.empty_like(z)
+        zs, ms, total = [], [], 0.0
         for k, layer in enumerate(self.layers):
-            sel = self._in_layer(z, k)
-            rho[sel] = self._rho(p[sel], layer.rho0)
-        width = np.array([chord_width(self.tank, self.up, zz) for zz in z])
-        return z, cumulative_trapezoid(rho * width, z, initial=0.0)
+            lo = self.zeta_min if k == 0 else self._tops[k - 1]
+            z = np.linspace(lo, self._tops[k], n)
+            p = self._pressure_below(self._p_tops[k], self._tops[k] - z, layer.rho0)
+            width = np.array([chord_width(self.tank, self.up, zz) for zz in z])
+            m = total + cumulative_trapezoid(self._rho(p, layer.rho0) * width, z, initial=0.0)
+            zs.append(z)
+            ms.append(m)
+            total = float(m[-1])
+        return np.concatenate(zs), np.concatenate(ms)
 
     def density(self, points: np.ndarray, phase_rho0: np.ndarray) -> np.ndarray:
         """Density of particles with reference densities ``phase_rho0`` at their exact pressure."""
-        return np.asarray(self._rho(self.pressure(points), np.asarray(phase_rho0, dtype=float)),
-                          dtype=float)
+        return np.asarray(
+            self._rho(self.pressure(points), np.asarray(phase_rho0, dtype=float)), dtype=float
+        )

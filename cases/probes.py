@@ -21,8 +21,12 @@ ExactField = Callable[[np.ndarray], np.ndarray]
 class PressureProbes:
     """Pressure at named points, at ``times``, with the identically sampled reference."""
 
-    def __init__(self, points: Mapping[str, tuple[float, float]], times: np.ndarray,
-                 exact: ExactField | None = None) -> None:
+    def __init__(
+        self,
+        points: Mapping[str, tuple[float, float]],
+        times: np.ndarray,
+        exact: ExactField | None = None,
+    ) -> None:
         self.names = list(points)
         self.points = np.array([points[k] for k in self.names], dtype=float)
         self.times = np.asarray(times, dtype=float)
@@ -60,9 +64,18 @@ class Snapshots:
         self.frames: dict[float, pd.DataFrame] = {}
 
     def __call__(self, view: ParticleView) -> None:
-        self.frames[view.t] = pd.DataFrame({
-            "id": view.ids, "x_m": view.x, "y_m": view.y, "u_m_s": view.u, "v_m_s": view.v,
-            "rho_kg_m3": view.rho, "p_pa": view.p, "phase": view.phase})
+        self.frames[view.t] = pd.DataFrame(
+            {
+                "id": view.ids,
+                "x_m": view.x,
+                "y_m": view.y,
+                "u_m_s": view.u,
+                "v_m_s": view.v,
+                "rho_kg_m3": view.rho,
+                "p_pa": view.p,
+                "phase": view.phase,
+            }
+        )
 
     def last(self) -> pd.DataFrame | None:
         return self.frames[max(self.frames)] if self.frames else None

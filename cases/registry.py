@@ -13,5 +13,6 @@ def get_case(name: str) -> Case:
     try:
         return CATALOGUE[name]
     except KeyError:
-        raise CaseError(f"unknown case {name!r}; known cases: {', '.join(sorted(CATALOGUE))}"
-                        ) from None
+        raise CaseError(
+            f"unknown case {name!r}; known cases: {', '.join(sorted(CATALOGUE))}"
+        ) from None

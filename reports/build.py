@@ -40,11 +40,19 @@ def _summary_rows(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     for r in runs:
         m = r["metrics"]
         key = {k: v for k, v in m.items() if k.startswith("p_relerr_mean_")}
-        rows.append({
-            "case": r["case"], "tier": r["tier"], "variant": r["variant"], "status": r["status"],
-            "particles": r["n_particles"], "steps": r["n_steps"], "wall s": r["wall_s"],
-            "key metrics": ", ".join(f"{k} = {v:.3g}" for k, v in key.items()),
-            "commit": r["git_commit"][:12]})
+        rows.append(
+            {
+                "case": r["case"],
+                "tier": r["tier"],
+                "variant": r["variant"],
+                "status": r["status"],
+                "particles": r["n_particles"],
+                "steps": r["n_steps"],
+                "wall s": r["wall_s"],
+                "key metrics": ", ".join(f"{k} = {v:.3g}" for k, v in key.items()),
+                "commit": r["git_commit"][:12],
+            }
+        )
     return rows
 
 
@@ -55,17 +63,22 @@ def build_site(runs_dir: Path, site_dir: Path) -> Path:
     for r in runs:
         by_case[r["case"]][r["tier"]].append(r)
     now = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
-    body = [f"<h1>landslide-vv report</h1><p>Generated {now} from {len(runs)} run(s) in "
-            f"<code>{html.escape(str(runs_dir))}</code>.</p>",
-            "<h2>Summary</h2>", table(_summary_rows(runs))]
+    body = [
+        f"<h1>landslide-vv report</h1><p>Generated {now} from {len(runs)} run(s) in "
+        f"<code>{html.escape(str(runs_dir))}</code>.</p>",
+        "<h2>Summary</h2>",
+        table(_summary_rows(runs)),
+    ]
     for case, tiers in sorted(by_case.items()):
         body.append(f"<h2>{html.escape(case)}</h2>")
         for tier in sorted(tiers, key=lambda t: TIER_ORDER.index(t) if t in TIER_ORDER else 9):
             body.append(f"<h3>tier {html.escape(tier)}</h3>")
             fn = FIGURE_SECTIONS.get(case)
             body.append(fn(tiers[tier]) if fn else table(_summary_rows(tiers[tier])))
-    page = (f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>landslide-vv report"
-            f"</title><style>{STYLE}</style></head><body>{''.join(body)}</body></html>")
+    page = (
+        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>landslide-vv report"
+        f"</title><style>{STYLE}</style></head><body>{''.join(body)}</body></html>"
+    )
     site_dir.mkdir(parents=True, exist_ok=True)
     index = site_dir / "index.html"
     fd, tmp = tempfile.mkstemp(dir=site_dir, suffix=".html")

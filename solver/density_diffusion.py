@@ -42,8 +42,7 @@ def is_corrected(mode: int) -> bool:
 
 
 @njit(inline="always", cache=True)
-def diffused_field(mode: int, kind_j: int, rho: float, rho0: float, p: float, c0: float
-                   ) -> float:
+def diffused_field(mode: int, kind_j: int, rho: float, rho0: float, p: float, c0: float) -> float:
     """delta-rho (ghosts: p_s / c0^2, Eqs. 9-10) for the incremental forms, rho otherwise."""
     if mode in (INCREMENTAL, INCREMENTAL_SAME_PHASE):
         if kind_j != KIND_FLUID:
@@ -53,10 +52,35 @@ def diffused_field(mode: int, kind_j: int, rho: float, rho0: float, p: float, c0
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def diffusion_gradient(x: np.ndarray, y: np.ndarray, rho: np.ndarray, rho0: np.ndarray,
-                       p: np.ndarray, vol: np.ndarray, phase: np.ndarray, kind: np.ndarray,
-                       nstart: np.ndarray, nindex: np.ndarray, h: float, c0: float, mode: int,
-                       grad_x: np.ndarray, grad_y: np.ndarray) -> None:
+def diffused_field_array(
+    rho: np.ndarray,
+    rho0: np.ndarray,
+    p: np.ndarray,
+    kind: np.ndarray,
+    c0: float,
+    mode: int,
+    out: np.ndarray,
+) -> None:
+    """The diffused field of every particle, once per stage, so pair loops only read it."""
+    for i in prange(rho.shape[0]):
+        out[i] = diffused_field(mode, kind[i], rho[i], rho0[i], p[i], c0)
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def diffusion_gradient(
+    x: np.ndarray,
+    y: np.ndarray,
+    field: np.ndarray,
+    vol: np.ndarray,
+    phase: np.ndarray,
+    kind: np.ndarray,
+    nstart: np.ndarray,
+    nindex: np.ndarray,
+    h: float,
+    mode: int,
+    grad_x: np.ndarray,
+    grad_y: np.ndarray,
+) -> None:
     """Renormalised gradient G_i of the diffused field (Eq. 12) for every fluid particle.
 
     L_i is built over the same neighbour set as the sum, so that G is exact for a linear field
@@ -66,7 +90,7 @@ def diffusion_gradient(x: np.ndarray, y: np.ndarray, rho: np.ndarray, rho0: np.n
     for i in prange(x.shape[0]):
         if kind[i] != KIND_FLUID:
             continue
-        fi = diffused_field(mode, kind[i], rho[i], rho0[i], p[i], c0)
+        fi = field[i]
         b11 = 0.0
         b12 = 0.0
         b22 = 0.0
@@ -85,7 +109,7 @@ def diffusion_gradient(x: np.ndarray, y: np.ndarray, rho: np.ndarray, rho0: np.n
             b11 -= rx * rx * fv
             b12 -= rx * ry * fv
             b22 -= ry * ry * fv
-            df = diffused_field(mode, kind[j], rho[j], rho0[j], p[j], c0) - fi
+            df = field[j] - fi
             sx += df * rx * fv
             sy += df * ry * fv
         l11, l12, l22 = guarded_inverse(b11, b12, b22)
@@ -94,8 +118,9 @@ def diffusion_gradient(x: np.ndarray, y: np.ndarray, rho: np.ndarray, rho0: np.n
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def diffusion_pair(df: float, gsum_x: float, gsum_y: float, rx: float, ry: float, fv: float,
-                   corrected: bool) -> float:
+def diffusion_pair(
+    df: float, gsum_x: float, gsum_y: float, rx: float, ry: float, fv: float, corrected: bool
+) -> float:
     """``psi_ij . grad_i W_ij V_j`` (Eq. 11) with ``df = f_j - f_i``, ``gsum = G_i + G_j``."""
     term = -2.0 * df
     if corrected:

@@ -41,50 +41,83 @@ class SimulationError(RuntimeError):
         )
 
 
-def likely_cause(physics: Physics, numerics: Numerics, quantity: str) -> str:
-    """A short diagnosis from the settings; the classification of issue-level stability maps
-    relies on these words being stable."""
-    if quantity.startswith("wall penetration"):
-        return ("particles crossed a wall: the ghost pressure did not hold them (near-wall "
-                "density error, e.g. an uncorrected diffusion term compacting the bottom rows)")
+def likely_cause(physics: Physics, numerics: Numerics, quantity: str, n_penetrated: int = 0) -> str:
+    """A short diagnosis from the settings and the run's history so far."""
+    if quantity.startswith("wall penetration") or n_penetrated:
+        return (
+            f"particles crossed a wall ({n_penetrated} so far): the ghost pressure did not "
+            "hold them (near-wall density error, e.g. an uncorrected diffusion term "
+            "compacting the bottom rows)"
+        )
     if numerics.cfl > 1.5:
-        return (f"time step above the RK4 acoustic stability range (cfl = {numerics.cfl}; "
-                "1.25 is the paper's value)")
+        return (
+            f"time step above the RK4 acoustic stability range (cfl = {numerics.cfl}; "
+            "1.25 is the paper's value)"
+        )
     if physics.density_diffusion == "molteni":
-        return ("density diffusion of the real density across a phase interface "
-                "(density_diffusion = molteni diffuses the density jump itself)")
+        return (
+            "density diffusion of the real density across a phase interface "
+            "(density_diffusion = molteni diffuses the density jump itself)"
+        )
     if physics.density_diffusion == "none" or numerics.delta == 0.0:
         return "no density diffusion: acoustic pressure noise is not damped"
     return "unresolved growth; inspect the particle state near the reported position"
 
 
-def _fail(pt: ParticleSet, i: int, quantity: str, value: float, t: float, step: int,
-          physics: Physics, numerics: Numerics) -> SimulationError:
-    return SimulationError(FailureInfo(
-        quantity=quantity, particle_id=int(pt.ids[i]),
-        position=(float(pt.x[i]), float(pt.y[i])), t=t, step=step, value=float(value),
-        cause=likely_cause(physics, numerics, quantity)))
+def fail(
+    pt: ParticleSet,
+    i: int,
+    quantity: str,
+    value: float,
+    t: float,
+    step: int,
+    physics: Physics,
+    numerics: Numerics,
+    n_penetrated: int = 0,
+) -> SimulationError:
+    """The error that stops a run at particle index i."""
+    return SimulationError(
+        FailureInfo(
+            quantity=quantity,
+            particle_id=int(pt.ids[i]),
+            position=(float(pt.x[i]), float(pt.y[i])),
+            t=t,
+            step=step,
+            value=float(value),
+            cause=likely_cause(physics, numerics, quantity, n_penetrated),
+        )
+    )
 
 
-def check_state(pt: ParticleSet, t: float, step: int, physics: Physics,
-                numerics: Numerics) -> None:
+def check_state(
+    pt: ParticleSet,
+    t: float,
+    step: int,
+    physics: Physics,
+    numerics: Numerics,
+    n_penetrated: int = 0,
+) -> None:
     """Raise :class:`SimulationError` on a non-finite value, a density deviation beyond
     ``max_density_deviation`` or a speed beyond ``max_mach c0``."""
     fluid = pt.kind == KIND_FLUID
+    if not fluid.any():
+        return
     for name in ("x", "y", "u", "v", "rho"):
         arr = getattr(pt, name)
         bad = ~np.isfinite(arr) & fluid
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
-            raise _fail(pt, i, f"non-finite {name}", float(arr[i]), t, step, physics, numerics)
+            raise fail(
+                pt, i, f"non-finite {name}", float(arr[i]), t, step, physics, numerics, n_penetrated
+            )
     dev = np.where(fluid, np.abs(pt.rho - pt.rho0) / np.where(fluid, pt.rho0, 1.0), 0.0)
     i = int(np.argmax(dev))
     if dev[i] > numerics.max_density_deviation:
-        raise _fail(pt, i, "|rho - rho0| / rho0", dev[i], t, step, physics, numerics)
+        raise fail(pt, i, "|rho - rho0| / rho0", dev[i], t, step, physics, numerics, n_penetrated)
     speed = np.where(fluid, np.hypot(pt.u, pt.v), 0.0)
     i = int(np.argmax(speed))
     if speed[i] > numerics.max_mach * numerics.c0_m_s:
-        raise _fail(pt, i, "speed |u| (m/s)", speed[i], t, step, physics, numerics)
+        raise fail(pt, i, "speed |u| (m/s)", speed[i], t, step, physics, numerics, n_penetrated)
 
 
 def conservation(pt: ParticleSet, gravity: tuple[float, float]) -> dict[str, float]:
@@ -98,6 +131,7 @@ def conservation(pt: ParticleSet, gravity: tuple[float, float]) -> dict[str, flo
         "kinetic_j_m": float(0.5 * (m * (u * u + v * v)).sum()),
         "potential_j_m": float(-(m * (gravity[0] * pt.x[f] + gravity[1] * pt.y[f])).sum()),
         "max_density_deviation": float(
-            np.max(np.abs(pt.rho[f] - pt.rho0[f]) / pt.rho0[f], initial=0.0)),
+            np.max(np.abs(pt.rho[f] - pt.rho0[f]) / pt.rho0[f], initial=0.0)
+        ),
         "n_fluid": int(f.sum()),
     }

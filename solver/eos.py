@@ -28,9 +28,16 @@ def pressure_array(rho: np.ndarray, rho0: np.ndarray, c0: float, gamma: float) -
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def update_pressure_and_volume(rho: np.ndarray, rho0: np.ndarray, mass: np.ndarray,
-                               kind: np.ndarray, c0: float, gamma: float, p: np.ndarray,
-                               vol: np.ndarray) -> None:
+def update_pressure_and_volume(
+    rho: np.ndarray,
+    rho0: np.ndarray,
+    mass: np.ndarray,
+    kind: np.ndarray,
+    c0: float,
+    gamma: float,
+    p: np.ndarray,
+    vol: np.ndarray,
+) -> None:
     """Pressure and volume m/rho of every fluid particle; ghosts keep theirs."""
     for i in prange(rho.shape[0]):
         if kind[i] == KIND_FLUID:

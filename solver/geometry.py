@@ -166,8 +166,12 @@ def build_ghosts(walls: list[Wall], dx: float, n_layers: int = 4) -> GhostLayer:
     return GhostLayer(np.array(accepted).reshape(-1, 2), np.array(normals).reshape(-1, 2))
 
 
-def lattice_points(polygon: np.ndarray, dx: float, walls: list[Wall] | None = None,
-                   origin: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+def lattice_points(
+    polygon: np.ndarray,
+    dx: float,
+    walls: list[Wall] | None = None,
+    origin: tuple[float, float] = (0.0, 0.0),
+) -> np.ndarray:
     """Cartesian lattice points ``origin + ((i + 1/2) dx, (j + 1/2) dx)`` inside a polygon.
 
     Points closer than dx/2 to a wall are dropped (SPEC §2.1 step 4).

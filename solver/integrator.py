@@ -6,13 +6,13 @@ Stage 1 evaluates the diffusion term D once from Y^n and freezes it for the step
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 
 import numpy as np
 from numba import njit, prange
 
 from .config import Numerics, Physics
-from .density_diffusion import diffusion_gradient, is_corrected
+from .density_diffusion import diffused_field_array, diffusion_gradient, is_corrected
 from .eos import update_pressure_and_volume
 from .neighbours import NeighbourList, build_neighbour_list, sort_by_cell
 from .particles import KIND_FLUID, ParticleSet
@@ -37,12 +37,31 @@ _STAGE_WEIGHT = (1.0, 2.0, 2.0, 1.0)
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def rk4_update(stage: int, shift: float, weight: float, dt: float, kind: np.ndarray,
-               x0: np.ndarray, y0: np.ndarray, u0: np.ndarray, v0: np.ndarray,
-               r0: np.ndarray, x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray,
-               rho: np.ndarray, ax: np.ndarray, ay: np.ndarray, drho: np.ndarray,
-               kx: np.ndarray, ky: np.ndarray, ku: np.ndarray, kv: np.ndarray,
-               kr: np.ndarray) -> None:
+def rk4_update(
+    stage: int,
+    shift: float,
+    weight: float,
+    dt: float,
+    kind: np.ndarray,
+    x0: np.ndarray,
+    y0: np.ndarray,
+    u0: np.ndarray,
+    v0: np.ndarray,
+    r0: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    u: np.ndarray,
+    v: np.ndarray,
+    rho: np.ndarray,
+    ax: np.ndarray,
+    ay: np.ndarray,
+    drho: np.ndarray,
+    kx: np.ndarray,
+    ky: np.ndarray,
+    ku: np.ndarray,
+    kv: np.ndarray,
+    kr: np.ndarray,
+) -> None:
     """Accumulate stage ``stage`` (0..3) and move to the next stage state or to Y^{n+1}."""
     for i in prange(x.shape[0]):
         if kind[i] != KIND_FLUID:
@@ -85,6 +104,7 @@ class Workspace:
     """Per-particle scratch arrays, allocated once per particle count (no allocation per step)."""
 
     p: np.ndarray
+    field: np.ndarray
     uvx: np.ndarray
     uvy: np.ndarray
     grad_x: np.ndarray
@@ -106,14 +126,19 @@ class Workspace:
 
     @classmethod
     def allocate(cls, n: int) -> Workspace:
-        return cls(*(np.zeros(n) for _ in range(19)))
+        return cls(*(np.zeros(n) for _ in range(len(fields(cls)))))
 
 
 class RK4Integrator:
     """Owns the particle set, its cell binning and scratch arrays; advances by one step."""
 
-    def __init__(self, particles: ParticleSet, physics: Physics, numerics: Numerics,
-                 bounds: tuple[float, float, float, float]) -> None:
+    def __init__(
+        self,
+        particles: ParticleSet,
+        physics: Physics,
+        numerics: Numerics,
+        bounds: tuple[float, float, float, float],
+    ) -> None:
         self.particles = particles
         self.physics = physics
         self.numerics = numerics
@@ -133,23 +158,93 @@ class RK4Integrator:
 
     def evaluate(self, first_stage: bool) -> None:
         """Rates at the current state; at the first stage also the frozen diffusion D."""
-        pt, wk, nl, num, phy = self.particles, self.work, self.neighbours, self.numerics, \
-            self.physics
+        pt, wk, nl, num, phy = (
+            self.particles,
+            self.work,
+            self.neighbours,
+            self.numerics,
+            self.physics,
+        )
         h, c0 = num.h_m, num.c0_m_s
         gx, gy = phy.gravity_m_s2
         mode = phy.diffusion_code
-        update_pressure_and_volume(pt.rho, pt.rho0, pt.mass, pt.kind, c0, num.eos_gamma, wk.p,
-                                   pt.vol)
-        update_ghosts(pt.x, pt.y, pt.u, pt.v, pt.rho, wk.p, pt.kind, pt.nx, pt.ny, pt.uw, pt.vw,
-                      nl.start, nl.index, h, gx, gy, c0, phy.viscous_wall_code, wk.uvx, wk.uvy,
-                      wk.grad_x, wk.grad_y)
-        if first_stage and is_corrected(mode) and num.delta > 0.0:
-            diffusion_gradient(pt.x, pt.y, pt.rho, pt.rho0, wk.p, pt.vol, pt.phase, pt.kind,
-                               nl.start, nl.index, h, c0, mode, wk.grad_x, wk.grad_y)
-        fluid_rates(pt.x, pt.y, pt.u, pt.v, pt.rho, pt.rho0, wk.p, pt.vol, pt.eta, pt.phase,
-                    pt.kind, pt.uw, pt.vw, wk.uvx, wk.uvy, wk.grad_x, wk.grad_y, nl.start,
-                    nl.index, h, gx, gy, c0, num.delta, mode, first_stage, wk.diffusion, wk.ax,
-                    wk.ay, wk.drho)
+        update_pressure_and_volume(
+            pt.rho, pt.rho0, pt.mass, pt.kind, c0, num.eos_gamma, wk.p, pt.vol
+        )
+        update_ghosts(
+            pt.x,
+            pt.y,
+            pt.u,
+            pt.v,
+            pt.rho,
+            wk.p,
+            pt.kind,
+            pt.nx,
+            pt.ny,
+            pt.uw,
+            pt.vw,
+            nl.start,
+            nl.index,
+            h,
+            gx,
+            gy,
+            c0,
+            phy.viscous_wall_code,
+            wk.uvx,
+            wk.uvy,
+            wk.grad_x,
+            wk.grad_y,
+        )
+        diffuse = first_stage and mode != 0 and num.delta > 0.0
+        if diffuse:
+            diffused_field_array(pt.rho, pt.rho0, wk.p, pt.kind, c0, mode, wk.field)
+            if is_corrected(mode):
+                diffusion_gradient(
+                    pt.x,
+                    pt.y,
+                    wk.field,
+                    pt.vol,
+                    pt.phase,
+                    pt.kind,
+                    nl.start,
+                    nl.index,
+                    h,
+                    mode,
+                    wk.grad_x,
+                    wk.grad_y,
+                )
+        fluid_rates(
+            pt.x,
+            pt.y,
+            pt.u,
+            pt.v,
+            pt.rho,
+            wk.field,
+            wk.p,
+            pt.vol,
+            pt.eta,
+            pt.phase,
+            pt.kind,
+            pt.uw,
+            pt.vw,
+            wk.uvx,
+            wk.uvy,
+            wk.grad_x,
+            wk.grad_y,
+            nl.start,
+            nl.index,
+            h,
+            gx,
+            gy,
+            c0,
+            num.delta,
+            mode,
+            first_stage,
+            wk.diffusion,
+            wk.ax,
+            wk.ay,
+            wk.drho,
+        )
 
     def stable_dt(self) -> tuple[float, str]:
         """Time step of Eqs. 33-35 from the rates of the last evaluation (Y^n after stage 1)."""
@@ -176,7 +271,29 @@ class RK4Integrator:
         for stage in range(4):
             if stage > 0:
                 self.evaluate(first_stage=False)
-            rk4_update(stage, _STAGE_SHIFT[min(stage, 2)], _STAGE_WEIGHT[stage], dt, pt.kind,
-                       wk.x0, wk.y0, wk.u0, wk.v0, wk.r0, pt.x, pt.y, pt.u, pt.v, pt.rho,
-                       wk.ax, wk.ay, wk.drho, wk.kx, wk.ky, wk.ku, wk.kv, wk.kr)
+            rk4_update(
+                stage,
+                _STAGE_SHIFT[min(stage, 2)],
+                _STAGE_WEIGHT[stage],
+                dt,
+                pt.kind,
+                wk.x0,
+                wk.y0,
+                wk.u0,
+                wk.v0,
+                wk.r0,
+                pt.x,
+                pt.y,
+                pt.u,
+                pt.v,
+                pt.rho,
+                wk.ax,
+                wk.ay,
+                wk.drho,
+                wk.kx,
+                wk.ky,
+                wk.ku,
+                wk.kv,
+                wk.kr,
+            )
         return dt, limiter

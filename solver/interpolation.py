@@ -12,8 +12,14 @@ import numpy as np
 from .kernels import w_array
 
 
-def shepard_weights(points: np.ndarray, x: np.ndarray, y: np.ndarray, vol: np.ndarray, h: float,
-                    mask: np.ndarray | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+def shepard_weights(
+    points: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    vol: np.ndarray,
+    h: float,
+    mask: np.ndarray | None = None,
+) -> list[tuple[np.ndarray, np.ndarray]]:
     """For each point, the indices of the particles within 2h and their normalised weights.
 
     A point with no particle in reach gets empty arrays (its interpolated value is NaN).
@@ -33,5 +39,4 @@ def shepard_weights(points: np.ndarray, x: np.ndarray, y: np.ndarray, vol: np.nd
 
 def apply_weights(weights: list[tuple[np.ndarray, np.ndarray]], field: np.ndarray) -> np.ndarray:
     """Interpolated values of ``field`` at the points the weights were built for."""
-    return np.array([float(np.dot(wv, field[idx])) if len(idx) else np.nan
-                     for idx, wv in weights])
+    return np.array([float(np.dot(wv, field[idx])) if len(idx) else np.nan for idx, wv in weights])

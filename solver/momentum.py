@@ -13,8 +13,7 @@ from numba import njit
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def pressure_pair(p_i: float, p_j: float, fv: float, rx: float, ry: float
-                  ) -> tuple[float, float]:
+def pressure_pair(p_i: float, p_j: float, fv: float, rx: float, ry: float) -> tuple[float, float]:
     """``-(p_i + p_j) grad_i W_ij V_j`` with ``fv = (W'/r) V_j`` (Hu-Adams form)."""
     c = -(p_i + p_j) * fv
     return c * rx, c * ry
@@ -30,8 +29,9 @@ def harmonic_viscosity(eta_i: float, eta_j: float) -> float:
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def viscous_pair(eta_ij: float, fv: float, r2: float, h: float, du: float, dv: float
-                 ) -> tuple[float, float]:
+def viscous_pair(
+    eta_ij: float, fv: float, r2: float, h: float, du: float, dv: float
+) -> tuple[float, float]:
     """Morris Laplacian pair term; ``r_ij . grad_i W_ij = (W'/r) r^2``, ``du = u_i - u_j``."""
     c = eta_ij * fv * r2 / (r2 + 0.01 * h * h)
     return c * du, c * dv

@@ -44,8 +44,9 @@ class NeighbourList:
         return int(self.start[-1])
 
 
-def cell_layout(bounds: tuple[float, float, float, float], size: float
-                ) -> tuple[float, float, int, int]:
+def cell_layout(
+    bounds: tuple[float, float, float, float], size: float
+) -> tuple[float, float, int, int]:
     """Origin and cell counts of square cells of side ``size`` covering ``bounds``."""
     xmin, xmax, ymin, ymax = bounds
     ncx = max(1, int(np.ceil((xmax - xmin) / size)))
@@ -54,8 +55,9 @@ def cell_layout(bounds: tuple[float, float, float, float], size: float
 
 
 @njit(cache=True)
-def cell_index(x: np.ndarray, y: np.ndarray, x0: float, y0: float, size: float, ncx: int,
-               ncy: int) -> np.ndarray:
+def cell_index(
+    x: np.ndarray, y: np.ndarray, x0: float, y0: float, size: float, ncx: int, ncy: int
+) -> np.ndarray:
     """Row-major cell number of every point; points outside are clamped to the border cells."""
     n = x.shape[0]
     c = np.empty(n, dtype=np.int64)
@@ -67,8 +69,7 @@ def cell_index(x: np.ndarray, y: np.ndarray, x0: float, y0: float, size: float, 
 
 
 @njit(inline="always", cache=True)
-def _row_range(cell_start: np.ndarray, cell: int, ncx: int, ncy: int, drow: int
-               ) -> tuple[int, int]:
+def _row_range(cell_start: np.ndarray, cell: int, ncx: int, ncy: int, drow: int) -> tuple[int, int]:
     """Index range of the cells (cx-1 .. cx+1) in row ``cy + drow`` (contiguous once sorted)."""
     cy = cell // ncx + drow
     if cy < 0 or cy >= ncy:
@@ -78,8 +79,16 @@ def _row_range(cell_start: np.ndarray, cell: int, ncx: int, ncy: int, drow: int
 
 
 @njit(parallel=True, cache=True)
-def _count(x: np.ndarray, y: np.ndarray, cell: np.ndarray, cell_start: np.ndarray, ncx: int,
-           ncy: int, r2max: float, counts: np.ndarray) -> None:
+def _count(
+    x: np.ndarray,
+    y: np.ndarray,
+    cell: np.ndarray,
+    cell_start: np.ndarray,
+    ncx: int,
+    ncy: int,
+    r2max: float,
+    counts: np.ndarray,
+) -> None:
     for i in prange(x.shape[0]):
         c = 0
         for drow in range(-1, 2):
@@ -91,8 +100,17 @@ def _count(x: np.ndarray, y: np.ndarray, cell: np.ndarray, cell_start: np.ndarra
 
 
 @njit(parallel=True, cache=True)
-def _fill(x: np.ndarray, y: np.ndarray, cell: np.ndarray, cell_start: np.ndarray, ncx: int,
-          ncy: int, r2max: float, start: np.ndarray, index: np.ndarray) -> None:
+def _fill(
+    x: np.ndarray,
+    y: np.ndarray,
+    cell: np.ndarray,
+    cell_start: np.ndarray,
+    ncx: int,
+    ncy: int,
+    r2max: float,
+    start: np.ndarray,
+    index: np.ndarray,
+) -> None:
     for i in prange(x.shape[0]):
         k = start[i]
         for drow in range(-1, 2):
@@ -103,15 +121,21 @@ def _fill(x: np.ndarray, y: np.ndarray, cell: np.ndarray, cell_start: np.ndarray
                     k += 1
 
 
-def sort_by_cell(x: np.ndarray, y: np.ndarray, bounds: tuple[float, float, float, float],
-                 size: float) -> np.ndarray:
+def sort_by_cell(
+    x: np.ndarray, y: np.ndarray, bounds: tuple[float, float, float, float], size: float
+) -> np.ndarray:
     """Stable order that groups particles by cell (apply it to every particle array)."""
     x0, y0, ncx, ncy = cell_layout(bounds, size)
     return np.argsort(cell_index(x, y, x0, y0, size, ncx, ncy), kind="stable")
 
 
-def build_neighbour_list(x: np.ndarray, y: np.ndarray, bounds: tuple[float, float, float, float],
-                         support: float, skin: float) -> NeighbourList:
+def build_neighbour_list(
+    x: np.ndarray,
+    y: np.ndarray,
+    bounds: tuple[float, float, float, float],
+    support: float,
+    skin: float,
+) -> NeighbourList:
     """Neighbour list of already cell-sorted positions within ``support (1 + skin)``."""
     radius = support * (1.0 + skin)
     x0, y0, ncx, ncy = cell_layout(bounds, radius)

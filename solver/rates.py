@@ -11,26 +11,51 @@ import numpy as np
 from numba import njit, prange
 
 from .continuity import divergence_pair
-from .density_diffusion import NONE, diffused_field, diffusion_pair, includes, is_corrected
+from .density_diffusion import NONE, diffusion_pair, includes, is_corrected
 from .kernels import dw_over_r
 from .momentum import harmonic_viscosity, pressure_pair, viscous_pair
 from .particles import KIND_FLUID
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def fluid_rates(x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray, rho: np.ndarray,
-                rho0: np.ndarray, p: np.ndarray, vol: np.ndarray, eta: np.ndarray,
-                phase: np.ndarray, kind: np.ndarray, uw: np.ndarray, vw: np.ndarray,
-                uvx: np.ndarray, uvy: np.ndarray, grad_x: np.ndarray, grad_y: np.ndarray,
-                nstart: np.ndarray, nindex: np.ndarray, h: float, gx: float, gy: float,
-                c0: float, delta: float, mode: int, refresh_diffusion: bool,
-                diffusion: np.ndarray, ax: np.ndarray, ay: np.ndarray, drho: np.ndarray
-                ) -> None:
+def fluid_rates(
+    x: np.ndarray,
+    y: np.ndarray,
+    u: np.ndarray,
+    v: np.ndarray,
+    rho: np.ndarray,
+    field: np.ndarray,
+    p: np.ndarray,
+    vol: np.ndarray,
+    eta: np.ndarray,
+    phase: np.ndarray,
+    kind: np.ndarray,
+    uw: np.ndarray,
+    vw: np.ndarray,
+    uvx: np.ndarray,
+    uvy: np.ndarray,
+    grad_x: np.ndarray,
+    grad_y: np.ndarray,
+    nstart: np.ndarray,
+    nindex: np.ndarray,
+    h: float,
+    gx: float,
+    gy: float,
+    c0: float,
+    delta: float,
+    mode: int,
+    refresh_diffusion: bool,
+    diffusion: np.ndarray,
+    ax: np.ndarray,
+    ay: np.ndarray,
+    drho: np.ndarray,
+) -> None:
     """Accelerations (Eq. 17) and density rates (Eq. 6).
 
-    With ``refresh_diffusion`` the diffusion term D_i (Eq. 6) is evaluated in the same pass and
-    stored in ``diffusion``, which later stages reuse (frozen D). Ghost neighbours show
-    ``(uw, vw)`` to continuity, ``(uvx, uvy)`` to viscosity and take the viscosity of i.
+    With ``refresh_diffusion`` the diffusion term D_i (Eq. 6) of the diffused ``field`` is
+    evaluated in the same pass and stored in ``diffusion``, which later stages reuse (frozen D).
+    Ghost neighbours show ``(uw, vw)`` to continuity, ``(uvx, uvy)`` to viscosity and take the
+    viscosity of i.
     """
     s2 = 4.0 * h * h
     diffuse = refresh_diffusion and mode != NONE and delta > 0.0
@@ -43,7 +68,7 @@ def fluid_rates(x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray, rho:
         vi = v[i]
         pi = p[i]
         etai = eta[i]
-        fi = diffused_field(mode, kind[i], rho[i], rho0[i], pi, c0)
+        fi = field[i]
         fx = 0.0
         fy = 0.0
         div = 0.0
@@ -74,9 +99,15 @@ def fluid_rates(x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray, rho:
             fx += px + vx
             fy += py + vy
             if diffuse and includes(mode, kind[j], phase[i], phase[j]):
-                df = diffused_field(mode, kind[j], rho[j], rho0[j], p[j], c0) - fi
-                dsum += diffusion_pair(df, grad_x[i] + grad_x[j], grad_y[i] + grad_y[j], rx, ry,
-                                       fv, corrected)
+                dsum += diffusion_pair(
+                    field[j] - fi,
+                    grad_x[i] + grad_x[j],
+                    grad_y[i] + grad_y[j],
+                    rx,
+                    ry,
+                    fv,
+                    corrected,
+                )
         if diffuse:
             diffusion[i] = dcoef * dsum
         elif refresh_diffusion:

@@ -19,7 +19,7 @@ from typing import Protocol
 import numpy as np
 
 from .config import ConfigError, Numerics, Phase, Physics
-from .diagnostics import FailureInfo, SimulationError, check_state, conservation
+from .diagnostics import FailureInfo, SimulationError, check_state, conservation, fail
 from .eos import pressure_array
 from .geometry import Wall, segment_table, signed_distance_many
 from .integrator import RK4Integrator
@@ -66,11 +66,21 @@ class ParticleView:
         f = pt.kind == KIND_FLUID
         rho = pt.rho[f].copy()
         rho0 = pt.rho0[f]
-        return cls(t=t, step=step, x=pt.x[f].copy(), y=pt.y[f].copy(), u=pt.u[f].copy(),
-                   v=pt.v[f].copy(), rho=rho,
-                   p=pressure_array(rho, rho0, numerics.c0_m_s, numerics.eos_gamma),
-                   mass=pt.mass[f].copy(), vol=pt.mass[f] / rho, phase=pt.phase[f].copy(),
-                   ids=pt.ids[f].copy(), h=numerics.h_m)
+        return cls(
+            t=t,
+            step=step,
+            x=pt.x[f].copy(),
+            y=pt.y[f].copy(),
+            u=pt.u[f].copy(),
+            v=pt.v[f].copy(),
+            rho=rho,
+            p=pressure_array(rho, rho0, numerics.c0_m_s, numerics.eos_gamma),
+            mass=pt.mass[f].copy(),
+            vol=pt.mass[f] / rho,
+            phase=pt.phase[f].copy(),
+            ids=pt.ids[f].copy(),
+            h=numerics.h_m,
+        )
 
 
 class Observer(Protocol):
@@ -140,8 +150,9 @@ class _Progress:
         self.start = time.perf_counter()
         self.last = self.start
 
-    def __call__(self, t: float, step: int, dt: float, limiter: str, n: int, force: bool = False
-                 ) -> None:
+    def __call__(
+        self, t: float, step: int, dt: float, limiter: str, n: int, force: bool = False
+    ) -> None:
         now = time.perf_counter()
         if not self.enabled or (not force and now - self.last < self.every_s):
             return
@@ -149,15 +160,24 @@ class _Progress:
         el = now - self.start
         eta = el * (self.t_end - t) / t if t > 0 else float("nan")
         rate = n * step / el if el > 0 else 0.0
-        print(f"[{self.label}] t = {t:.4f}/{self.t_end:.4f} s  step {step}  dt = {dt:.3e} s "
-              f"({limiter})  {rate:.3g} particle-steps/s  elapsed {el:.0f} s  ETA {eta:.0f} s",
-              file=sys.stderr, flush=True)
+        print(
+            f"[{self.label}] t = {t:.4f}/{self.t_end:.4f} s  step {step}  dt = {dt:.3e} s "
+            f"({limiter})  {rate:.3g} particle-steps/s  elapsed {el:.0f} s  ETA {eta:.0f} s",
+            file=sys.stderr,
+            flush=True,
+        )
 
 
-def simulate(scene: Scene, t_end: float, observers: Sequence[Observer] = (), *,
-             progress: bool = True, checkpointing: Checkpointing | None = None,
-             resume_from: str | None = None,
-             on_sample: Callable[[ParticleView], None] | None = None) -> RunSummary:
+def simulate(
+    scene: Scene,
+    t_end: float,
+    observers: Sequence[Observer] = (),
+    *,
+    progress: bool = True,
+    checkpointing: Checkpointing | None = None,
+    resume_from: str | None = None,
+    on_sample: Callable[[ParticleView], None] | None = None,
+) -> RunSummary:
     """Advance ``scene`` to ``t_end`` seconds, feeding observers at their sample times.
 
     Raises :class:`SimulationError` (with ``.summary`` attached) when a check fails.
@@ -168,12 +188,16 @@ def simulate(scene: Scene, t_end: float, observers: Sequence[Observer] = (), *,
     if resume_from is not None:
         with open(resume_from, "rb") as fh:
             saved = pickle.load(fh)
-        scene, observers, summary, t, step = (saved[k] for k in
-                                               ("scene", "observers", "summary", "t", "step"))
+        # The caller's scene object carries on from the saved particle state, so whoever holds
+        # it sees the resumed run's particles at the end.
+        scene.particles = saved["scene"].particles
+        observers, summary, t, step = (saved[k] for k in ("observers", "summary", "t", "step"))
         penetrated = saved["penetrated"]
     else:
-        summary = RunSummary(n_fluid_initial=scene.particles.n_fluid,
-                             n_ghost=len(scene.particles) - scene.particles.n_fluid)
+        summary = RunSummary(
+            n_fluid_initial=scene.particles.n_fluid,
+            n_ghost=len(scene.particles) - scene.particles.n_fluid,
+        )
         t, step = 0.0, 0
         penetrated: set[int] = set()
     pt0 = scene.particles
@@ -211,11 +235,13 @@ def simulate(scene: Scene, t_end: float, observers: Sequence[Observer] = (), *,
             target = times[k_next]
             dt, limiter = integ.step(target - t)
             step += 1
-            t = target if limiter == "output" else t + dt
+            t += dt
+            if limiter == "output" or abs(t - target) <= 1e-9 * max(1.0, target):
+                t = target
             summary.limiters[limiter] += 1
             pt = integ.particles
             summary.particle_steps += pt.n_fluid
-            check_state(pt, t, step, phy, num)
+            check_state(pt, t, step, phy, num, len(penetrated))
             rebin = integ.neighbours.is_stale(pt.x, pt.y)
             fluid = pt.kind == KIND_FLUID
             xmin, xmax, ymin, ymax = scene.bounds
@@ -223,10 +249,17 @@ def simulate(scene: Scene, t_end: float, observers: Sequence[Observer] = (), *,
             if outside.any():
                 n_out = int(outside.sum())
                 summary.n_deactivated += n_out
-                summary.events.append(Event(t, "deactivated", (
-                    f"{n_out} particle(s) left the domain at t = {t:.4f} s and were "
-                    f"deactivated (first id {int(pt.ids[outside][0])}); "
-                    f"{summary.n_deactivated} so far")))
+                summary.events.append(
+                    Event(
+                        t,
+                        "deactivated",
+                        (
+                            f"{n_out} particle(s) left the domain at t = {t:.4f} s and were "
+                            f"deactivated (first id {int(pt.ids[outside][0])}); "
+                            f"{summary.n_deactivated} so far"
+                        ),
+                    )
+                )
                 pt.take(np.flatnonzero(~outside))
                 rebin = True
             if len(seg):
@@ -240,31 +273,49 @@ def simulate(scene: Scene, t_end: float, observers: Sequence[Observer] = (), *,
                     penetrated.update(int(pt.ids[i]) for i in new)
                     summary.n_penetrated = len(penetrated)
                     i0 = new[0]
-                    msg = (f"{len(new)} particle(s) passed through a wall at t = {t:.4f} s "
-                           f"(first id {int(pt.ids[i0])} at x = {pt.x[i0]:.4f}, "
-                           f"y = {pt.y[i0]:.4f} m); {len(penetrated)} so far")
+                    msg = (
+                        f"{len(new)} particle(s) passed through a wall at t = {t:.4f} s "
+                        f"(first id {int(pt.ids[i0])} at x = {pt.x[i0]:.4f}, "
+                        f"y = {pt.y[i0]:.4f} m); {len(penetrated)} so far"
+                    )
                     summary.events.append(Event(t, "wall_penetration", msg))
                     if num.on_wall_penetration == "stop":
-                        err = SimulationError(FailureInfo(
-                            "wall penetration (signed distance, m)", int(pt.ids[i0]),
-                            (float(pt.x[i0]), float(pt.y[i0])), t, step, float(sd.min()),
-                            "particles crossed a wall: the ghost pressure did not hold them"))
-                        raise err
+                        raise fail(
+                            pt,
+                            i0,
+                            "wall penetration (signed distance, m)",
+                            float(sd.min()),
+                            t,
+                            step,
+                            phy,
+                            num,
+                            len(penetrated),
+                        )
                     print(f"[{scene.name}] WARNING: {msg}", file=sys.stderr, flush=True)
             if rebin:
                 integ.rebin()
-            if abs(t - target) <= 1e-12 * max(1.0, target):
+            if t == target:
                 sample(t)
                 k_next += 1
             prog(t, step, dt, limiter, pt.n_fluid)
-            if checkpointing is not None and \
-                    time.perf_counter() - last_ckpt > checkpointing.every_s:
+            if (
+                checkpointing is not None
+                and time.perf_counter() - last_ckpt > checkpointing.every_s
+            ):
                 summary.t, summary.n_steps = t, step
                 summary.wall_s = time.perf_counter() - wall0
                 scene.particles = integ.particles
-                _write_atomic(checkpointing.path, {
-                    "scene": scene, "observers": observers, "summary": summary, "t": t,
-                    "step": step, "penetrated": penetrated})
+                _write_atomic(
+                    checkpointing.path,
+                    {
+                        "scene": scene,
+                        "observers": observers,
+                        "summary": summary,
+                        "t": t,
+                        "step": step,
+                        "penetrated": penetrated,
+                    },
+                )
                 last_ckpt = time.perf_counter()
     except SimulationError as err:
         summary.status = "unstable"

@@ -17,8 +17,9 @@ NO_SLIP = 1
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def viscous_ghost_velocity(ut: float, vt: float, uw: float, vw: float, nx: float, ny: float,
-                           mode: int) -> tuple[float, float]:
+def viscous_ghost_velocity(
+    ut: float, vt: float, uw: float, vw: float, nx: float, ny: float, mode: int
+) -> tuple[float, float]:
     """Velocity a ghost shows the viscous and strain terms (SPEC §2.3).
 
     Free slip mirrors the normal part of the interpolated relative velocity and keeps its
@@ -31,12 +32,30 @@ def viscous_ghost_velocity(ut: float, vt: float, uw: float, vw: float, nx: float
 
 
 @njit(parallel=True, fastmath=True, cache=True)
-def update_ghosts(x: np.ndarray, y: np.ndarray, u: np.ndarray, v: np.ndarray, rho: np.ndarray,
-                  p: np.ndarray, kind: np.ndarray, nx: np.ndarray, ny: np.ndarray,
-                  uw: np.ndarray, vw: np.ndarray, nstart: np.ndarray, nindex: np.ndarray,
-                  h: float, gx: float, gy: float, c0: float, mode: int,
-                  uvx: np.ndarray, uvy: np.ndarray, grad_x: np.ndarray, grad_y: np.ndarray
-                  ) -> None:
+def update_ghosts(
+    x: np.ndarray,
+    y: np.ndarray,
+    u: np.ndarray,
+    v: np.ndarray,
+    rho: np.ndarray,
+    p: np.ndarray,
+    kind: np.ndarray,
+    nx: np.ndarray,
+    ny: np.ndarray,
+    uw: np.ndarray,
+    vw: np.ndarray,
+    nstart: np.ndarray,
+    nindex: np.ndarray,
+    h: float,
+    gx: float,
+    gy: float,
+    c0: float,
+    mode: int,
+    uvx: np.ndarray,
+    uvy: np.ndarray,
+    grad_x: np.ndarray,
+    grad_y: np.ndarray,
+) -> None:
     """Ghost pressure (Eq. 36), viscous velocity and hydrostatic delta-rho gradient.
 
     ``grad`` receives ``G_s = rho_bar_s g / c0^2`` (SPEC §1.5: the gradient Eq. 36 assumes),

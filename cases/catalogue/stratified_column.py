@@ -26,9 +26,12 @@ from solver.simulation import Observer, RunSummary, Scene
 
 PROBES = ("P1", "Pint", "P2")
 # The paper's Fig. 4 comparison runs every diffusion form from both initial states.
-MATRIX = tuple({"density_diffusion": form, "initial_state": start}
-               for form in DIFFUSION_FORMS if form != "none"
-               for start in ("rest", "hydrostatic"))
+MATRIX = tuple(
+    {"density_diffusion": form, "initial_state": start}
+    for form in DIFFUSION_FORMS
+    if form != "none"
+    for start in ("rest", "hydrostatic")
+)
 
 
 class StratifiedColumn(Case):
@@ -46,8 +49,13 @@ class StratifiedColumn(Case):
         "density-ratio-100": {"rho_upper": 10.0, "rho_lower": 1000.0},
         "density-ratio-1000": {"rho_upper": 1.0, "rho_lower": 1000.0},
         "tilted-gravity-30": {"gravity_tilt_deg": 30.0, "tank_height": 0.65},
-        "inverted": {"rho_upper": 2000.0, "eta_upper": 0.001, "rho_lower": 1000.0,
-                     "eta_lower": 0.02, "interface_perturbation": 0.01},
+        "inverted": {
+            "rho_upper": 2000.0,
+            "eta_upper": 0.001,
+            "rho_lower": 1000.0,
+            "eta_lower": 0.02,
+            "interface_perturbation": 0.01,
+        },
         "c0-x2": {"c0": 40.0},
         "no-diffusion": {"delta": 0.0},
     }
@@ -55,16 +63,32 @@ class StratifiedColumn(Case):
 
     def default_parameters(self) -> dict[str, Any]:
         return {
-            "dx": 0.01, "t_end": 10.0,
-            "c0": 20.0, "cfl": 1.25, "eos_gamma": 1.0, "delta": 0.1,
-            "density_diffusion": "incremental", "initial_state": "rest",
+            "dx": 0.01,
+            "t_end": 10.0,
+            "c0": 20.0,
+            "cfl": 1.25,
+            "eos_gamma": 1.0,
+            "delta": 0.1,
+            "density_diffusion": "incremental",
+            "initial_state": "rest",
             "viscous_wall": "free_slip",
-            "rho_upper": 1000.0, "eta_upper": 0.02, "depth_upper": 0.2,
-            "rho_lower": 2000.0, "eta_lower": 0.001, "depth_lower": 0.2,
-            "tank_width": 0.6, "tank_height": 0.45,
-            "gravity": 9.81, "gravity_tilt_deg": 0.0, "interface_perturbation": 0.0,
-            "output_dt": 0.01, "metric_window_start": 2.0, "settle_tolerance": 0.02,
-            "max_density_deviation": 0.1, "on_wall_penetration": "warn",
+            "rho_upper": 1000.0,
+            "eta_upper": 0.02,
+            "depth_upper": 0.2,
+            "rho_lower": 2000.0,
+            "eta_lower": 0.001,
+            "depth_lower": 0.2,
+            "tank_width": 0.6,
+            "tank_height": 0.45,
+            "gravity": 9.81,
+            "gravity_tilt_deg": 0.0,
+            "interface_perturbation": 0.0,
+            "output_dt": 0.01,
+            "snapshot_dt": 0.5,
+            "metric_window_start": 2.0,
+            "settle_tolerance": 0.02,
+            "max_density_deviation": 0.1,
+            "on_wall_penetration": "warn",
         }
 
     def check(self, params: Mapping[str, Any]) -> None:
@@ -75,10 +99,12 @@ class StratifiedColumn(Case):
                 raise CaseError(
                     f"dx = {dx} m is too coarse for the stratified column: {key} = "
                     f"{params[key]} m holds {rows:.1f} particle rows, at least 4 (= 2h/dx) "
-                    "are needed for a kernel support inside each layer")
+                    "are needed for a kernel support inside each layer"
+                )
         if params["initial_state"] not in ("rest", "hydrostatic"):
-            raise CaseError(f"initial_state must be 'rest' or 'hydrostatic', got "
-                            f"{params['initial_state']!r}")
+            raise CaseError(
+                f"initial_state must be 'rest' or 'hydrostatic', got {params['initial_state']!r}"
+            )
         if params["depth_upper"] + params["depth_lower"] >= params["tank_height"]:
             raise CaseError("the two layers do not fit below tank_height")
         for key in ("rho_upper", "rho_lower", "c0", "tank_width", "gravity"):
@@ -96,13 +122,18 @@ class StratifiedColumn(Case):
         w, h = params["tank_width"], params["tank_height"]
         return np.array([[0.0, 0.0], [w, 0.0], [w, h], [0.0, h]])
 
-    def hydrostatics(self, params: Mapping[str, Any], masses: tuple[float, float],
-                     compressible: bool = True) -> TankHydrostatics:
+    def hydrostatics(
+        self, params: Mapping[str, Any], masses: tuple[float, float], compressible: bool = True
+    ) -> TankHydrostatics:
         """Exact equilibrium for layer masses (lower, upper) in kg/m."""
         layers = [Layer(params["rho_lower"], masses[0]), Layer(params["rho_upper"], masses[1])]
-        return TankHydrostatics(self._tank(params), layers, self._gravity(params),
-                                params["c0"] if compressible else math.inf,
-                                params["eos_gamma"])
+        return TankHydrostatics(
+            self._tank(params),
+            layers,
+            self._gravity(params),
+            params["c0"] if compressible else math.inf,
+            params["eos_gamma"],
+        )
 
     def probe_points(self, params: Mapping[str, Any]) -> dict[str, tuple[float, float]]:
         x = 0.5 * params["tank_width"]
@@ -111,8 +142,10 @@ class StratifiedColumn(Case):
 
     def _lattice_masses(self, params: Mapping[str, Any]) -> tuple[float, float]:
         area = params["tank_width"]
-        return (params["rho_lower"] * area * params["depth_lower"],
-                params["rho_upper"] * area * params["depth_upper"])
+        return (
+            params["rho_lower"] * area * params["depth_lower"],
+            params["rho_upper"] * area * params["depth_upper"],
+        )
 
     def build(self, params: Mapping[str, Any]) -> Scene:
         dx = params["dx"]
@@ -138,44 +171,70 @@ class StratifiedColumn(Case):
             zeta_new = np.interp(np.interp(zeta, z_inc, m_inc), m_c, z_c)
             pts = pts + np.outer(zeta_new - zeta, exact.up)
             rho_init = exact.density(pts, rho0[phase])
-        particles = make_particles(pts, phase, rho0, eta, dx, ghosts.positions, ghosts.normals,
-                                   rho_init=rho_init)
-        physics = Physics(density_diffusion=params["density_diffusion"],
-                          viscous_wall=params["viscous_wall"],
-                          gravity_m_s2=self._gravity(params))
-        numerics = Numerics(dx_m=dx, c0_m_s=params["c0"], cfl=params["cfl"],
-                            eos_gamma=params["eos_gamma"], delta=params["delta"],
-                            max_density_deviation=params["max_density_deviation"],
-                            on_wall_penetration=params["on_wall_penetration"])
+        particles = make_particles(
+            pts, phase, rho0, eta, dx, ghosts.positions, ghosts.normals, rho_init=rho_init
+        )
+        physics = Physics(
+            density_diffusion=params["density_diffusion"],
+            viscous_wall=params["viscous_wall"],
+            gravity_m_s2=self._gravity(params),
+        )
+        numerics = Numerics(
+            dx_m=dx,
+            c0_m_s=params["c0"],
+            cfl=params["cfl"],
+            eos_gamma=params["eos_gamma"],
+            delta=params["delta"],
+            max_density_deviation=params["max_density_deviation"],
+            on_wall_penetration=params["on_wall_penetration"],
+        )
         margin = 6.0 * dx
-        return Scene(particles, physics, numerics, walls,
-                     (-margin, w + margin, -margin, h + margin),
-                     [Phase("fluid 2 (lower)", rho0[0], eta[0]),
-                      Phase("fluid 1 (upper)", rho0[1], eta[1])],
-                     name=self.name)
+        return Scene(
+            particles,
+            physics,
+            numerics,
+            walls,
+            (-margin, w + margin, -margin, h + margin),
+            [Phase("fluid 2 (lower)", rho0[0], eta[0]), Phase("fluid 1 (upper)", rho0[1], eta[1])],
+            name=self.name,
+        )
 
     @staticmethod
     def layer_masses(phase: np.ndarray, rho0: np.ndarray, dx: float) -> tuple[float, float]:
         """Mass per unit depth of each phase in the particle set (masses rho0 dx^2)."""
-        return (float(np.sum(phase == 0) * rho0[0] * dx * dx),
-                float(np.sum(phase == 1) * rho0[1] * dx * dx))
+        return (
+            float(np.sum(phase == 0) * rho0[0] * dx * dx),
+            float(np.sum(phase == 1) * rho0[1] * dx * dx),
+        )
 
     def _exact_for_scene(self, params: Mapping[str, Any], scene: Scene) -> TankHydrostatics:
         pt = scene.particles
         fluid = pt.kind == 0
-        masses = (float(pt.mass[fluid & (pt.phase == 0)].sum()),
-                  float(pt.mass[fluid & (pt.phase == 1)].sum()))
+        masses = (
+            float(pt.mass[fluid & (pt.phase == 0)].sum()),
+            float(pt.mass[fluid & (pt.phase == 1)].sum()),
+        )
         return self.hydrostatics(params, masses)
 
     def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
         exact = self._exact_for_scene(params, scene)
         n = int(round(params["t_end"] / params["output_dt"]))
         times = np.linspace(0.0, n * params["output_dt"], n + 1)
-        return [PressureProbes(self.probe_points(params), times, exact.pressure),
-                Snapshots(np.array([0.0, params["t_end"]]))]
+        # Periodic snapshots keep a recent particle state even for a run its checks stop.
+        n_snap = int(np.floor(params["t_end"] / params["snapshot_dt"]))
+        snap_times = np.union1d(np.arange(n_snap + 1) * params["snapshot_dt"], [params["t_end"]])
+        return [
+            PressureProbes(self.probe_points(params), times, exact.pressure),
+            Snapshots(snap_times),
+        ]
 
-    def evaluate(self, params: Mapping[str, Any], scene: Scene, observers: list[Observer],
-                 summary: RunSummary) -> CaseOutput:
+    def evaluate(
+        self,
+        params: Mapping[str, Any],
+        scene: Scene,
+        observers: list[Observer],
+        summary: RunSummary,
+    ) -> CaseOutput:
         probes, snaps = observers
         exact = self._exact_for_scene(params, scene)
         inc = self.hydrostatics(params, self._lattice_masses(params), compressible=False)
@@ -201,26 +260,29 @@ class StratifiedColumn(Case):
         if last is not None and len(snaps.frames) > 1:
             xy = last[["x_m", "y_m"]].to_numpy()
             p_exact = exact.pressure(xy)
-            last = last.assign(p_exact_pa=p_exact)
+            last = last.assign(t_s=max(snaps.frames), p_exact_pa=p_exact)
             tables["particles_final"] = last
             scale = float(np.max(np.abs(p_exact)))
             err = last["p_pa"].to_numpy() - p_exact
             metrics["particle_p_l2_rel_final"] = float(np.sqrt(np.mean(err**2)) / scale)
             near_bottom = xy[:, 1] < 2.0 * scene.numerics.h_m
-            metrics["particle_p_maxerr_bottom_rel_final"] = float(
-                np.max(np.abs(err[near_bottom])) / scale) if near_bottom.any() else math.nan
+            metrics["particle_p_maxerr_bottom_rel_final"] = (
+                float(np.max(np.abs(err[near_bottom])) / scale) if near_bottom.any() else math.nan
+            )
             first = snaps.frames[min(snaps.frames)]
             up0 = first[first["phase"] == 1]
             up1 = last[last["phase"] == 1]
             ids = np.intersect1d(up0["id"], up1["id"])
             metrics["upper_centroid_drop_m"] = float(
-                up0.set_index("id").loc[ids, "y_m"].mean() - up1.set_index("id").loc[ids,
-                                                                                    "y_m"].mean())
+                up0.set_index("id").loc[ids, "y_m"].mean()
+                - up1.set_index("id").loc[ids, "y_m"].mean()
+            )
         if summary.history:
             h0, h1 = summary.history[0], summary.history[-1]
             metrics["mass_rel_change"] = (h1["mass_kg_m"] - h0["mass_kg_m"]) / h0["mass_kg_m"]
-            metrics["max_density_deviation"] = max(hh["max_density_deviation"]
-                                                   for hh in summary.history)
+            metrics["max_density_deviation"] = max(
+                hh["max_density_deviation"] for hh in summary.history
+            )
             tables["diagnostics"] = pd.DataFrame(summary.history)
         metrics["n_wall_penetrations"] = float(summary.n_penetrated)
         metrics["n_deactivated"] = float(summary.n_deactivated)
@@ -228,15 +290,15 @@ class StratifiedColumn(Case):
         probe_xy = np.array(list(pts.values()))
         reference = {
             "kind": "exact weakly-compressible hydrostatic state (linear EOS, fixed masses), "
-                    "Shepard-sampled like the probes",
+            "Shepard-sampled like the probes",
             "probe_points_m": pts,
             "surface_level_m": exact.surface_level,
             "interface_level_m": exact.interface_levels[0],
             "consistent_pa": dict(zip(PROBES, exact.pressure(probe_xy).tolist(), strict=True)),
-            "incompressible_pa": dict(zip(PROBES, inc.pressure(probe_xy).tolist(),
-                                          strict=True)),
+            "incompressible_pa": dict(zip(PROBES, inc.pressure(probe_xy).tolist(), strict=True)),
         }
         if len(frame):
             reference["consistent_sampled_t0_pa"] = {
-                k: float(frame[f"p_ref_{k}_pa"].iloc[0]) for k in PROBES}
+                k: float(frame[f"p_ref_{k}_pa"].iloc[0]) for k in PROBES
+            }
         return CaseOutput(metrics=metrics, tables=tables, reference=reference)

@@ -4,6 +4,7 @@ and the diffusion-form table of SPEC §1.5 with this suite's own numbers."""
 from __future__ import annotations
 
 import html
+import json
 import math
 from typing import Any
 
@@ -13,8 +14,13 @@ import numpy as np
 from reports.figures.common import load_table, svg, table
 
 PROBES = ("P1", "Pint", "P2")
-FORMS = ("incremental", "incremental_same_phase", "delta_sph_same_phase", "molteni_same_phase",
-         "molteni")
+FORMS = (
+    "incremental",
+    "incremental_same_phase",
+    "delta_sph_same_phase",
+    "molteni_same_phase",
+    "molteni",
+)
 COLOURS = dict(zip(FORMS, ("C0", "C2", "C4", "C3", "C1"), strict=True))
 
 
@@ -22,12 +28,28 @@ def _form(run: dict[str, Any]) -> str:
     return run["parameters"]["density_diffusion"]
 
 
+def _family(run: dict[str, Any]) -> str:
+    """Runs that differ only in diffusion form and initial state belong to one family."""
+    rest = {
+        k: v
+        for k, v in run["parameters"].items()
+        if k not in ("density_diffusion", "initial_state")
+    }
+    return json.dumps(rest, sort_keys=True)
+
+
+def _main_family(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The largest family: the validation matrix of this tier."""
+    families: dict[str, list[dict[str, Any]]] = {}
+    for r in runs:
+        families.setdefault(_family(r), []).append(r)
+    return max(families.values(), key=len) if families else []
+
+
 def _matrix_runs(runs: list[dict[str, Any]], start: str) -> list[dict[str, Any]]:
-    """Runs of the validation matrix (default physics, one initial state), in FORMS order."""
-    base = [r for r in runs if r["parameters"]["initial_state"] == start
-            and r["variant"].replace(f"initial_state={start}", "").strip(",") in
-            ("", f"density_diffusion={_form(r)}")]
-    return sorted(base, key=lambda r: FORMS.index(_form(r)) if _form(r) in FORMS else 99)
+    """The main family's runs from one initial state, in FORMS order."""
+    sel = [r for r in _main_family(runs) if r["parameters"]["initial_state"] == start]
+    return sorted(sel, key=lambda r: FORMS.index(_form(r)) if _form(r) in FORMS else 99)
 
 
 def _fig_histories(runs: list[dict[str, Any]], start: str) -> str:
@@ -38,11 +60,21 @@ def _fig_histories(runs: list[dict[str, Any]], start: str) -> str:
         if frame is None:
             continue
         for ax, name in zip(axes, PROBES, strict=True):
-            ax.plot(frame["t_s"], frame[f"p_{name}_pa"], lw=0.9, color=COLOURS.get(_form(run)),
-                    label=_form(run) + (" (stopped)" if run["status"] == "unstable" else ""))
+            ax.plot(
+                frame["t_s"],
+                frame[f"p_{name}_pa"],
+                lw=0.9,
+                color=COLOURS.get(_form(run)),
+                label=_form(run) + (" (stopped)" if run["status"] == "unstable" else ""),
+            )
             if not ref_drawn:
-                ax.plot(frame["t_s"], frame[f"p_ref_{name}_pa"], "k--", lw=1.0,
-                        label="consistent exact (sampled)")
+                ax.plot(
+                    frame["t_s"],
+                    frame[f"p_ref_{name}_pa"],
+                    "k--",
+                    lw=1.0,
+                    label="consistent exact (sampled)",
+                )
                 inc = run["reference"]["incompressible_pa"][name]
                 ax.axhline(inc, color="0.5", ls=":", lw=1.0, label="incompressible")
         ref_drawn = True
@@ -59,26 +91,27 @@ def _fig_histories(runs: list[dict[str, Any]], start: str) -> str:
 
 
 def _fig_profiles(runs: list[dict[str, Any]], start: str) -> str:
-    fig, axes = plt.subplots(1, max(len(runs), 1), figsize=(3.0 * max(len(runs), 1), 3.8),
-                             sharey=True, squeeze=False)
+    fig, axes = plt.subplots(
+        1, max(len(runs), 1), figsize=(3.0 * max(len(runs), 1), 3.8), sharey=True, squeeze=False
+    )
     for ax, run in zip(axes[0], runs, strict=False):
         parts = load_table(run, "particles_final")
         ax.set_title(_form(run), fontsize=8)
         if parts is None:
-            ax.text(0.5, 0.5, "no final state\n(run stopped)", ha="center",
-                    transform=ax.transAxes)
+            ax.text(0.5, 0.5, "no final state\n(run stopped)", ha="center", transform=ax.transAxes)
             continue
         for ph, mk in ((0, "C3"), (1, "C0")):
             sel = parts["phase"] == ph
             ax.plot(parts["p_pa"][sel], parts["y_m"][sel], ".", ms=1.5, color=mk)
         order = np.argsort(parts["y_m"].to_numpy())
-        ax.plot(parts["p_exact_pa"].to_numpy()[order], parts["y_m"].to_numpy()[order], "k-",
-                lw=0.8)
+        ax.plot(parts["p_exact_pa"].to_numpy()[order], parts["y_m"].to_numpy()[order], "k-", lw=0.8)
         ax.set_xlabel("p [Pa]")
     axes[0][0].set_ylabel("y [m]")
     t_end = runs[0]["t_reached"] if runs else math.nan
-    fig.suptitle(f"p against y of every particle at t = {t_end:g} s, start from {start} "
-                 "(cf. paper Fig. 4b; line: exact)")
+    fig.suptitle(
+        f"p against y of every particle at t = {t_end:g} s, start from {start} "
+        "(cf. paper Fig. 4b; line: exact)"
+    )
     return svg(fig)
 
 
@@ -109,10 +142,12 @@ def _claim(runs: list[dict[str, Any]]) -> str:
         if not inc or not trad:
             continue
         mi, mt = inc["metrics"], trad["metrics"]
-        better_int = mi.get("p_relerr_mean_Pint", math.inf) < mt.get("p_relerr_mean_Pint",
-                                                                      math.inf)
-        better_bot = mi.get("particle_p_maxerr_bottom_rel_final", math.inf) < mt.get(
-            "particle_p_maxerr_bottom_rel_final", math.inf) or trad["status"] != "ok"
+        better_int = mi.get("p_relerr_mean_Pint", math.inf) < mt.get("p_relerr_mean_Pint", math.inf)
+        better_bot = (
+            mi.get("particle_p_maxerr_bottom_rel_final", math.inf)
+            < mt.get("particle_p_maxerr_bottom_rel_final", math.inf)
+            or trad["status"] != "ok"
+        )
         verdict = "reproduced" if better_int and better_bot else "NOT reproduced"
         lines.append(
             f"<li>start from {start}: <b>{verdict}</b> — mean error at Pint "
@@ -122,11 +157,14 @@ def _claim(runs: list[dict[str, Any]]) -> str:
             f"{mi.get('particle_p_maxerr_bottom_rel_final', math.nan) * 100:.2f} % against "
             f"{mt.get('particle_p_maxerr_bottom_rel_final', math.nan) * 100:.2f} %; "
             f"baseline status: {html.escape(trad['status'])}, "
-            f"{int(mt.get('n_wall_penetrations', 0))} wall crossings.</li>")
+            f"{int(mt.get('n_wall_penetrations', 0))} wall crossings.</li>"
+        )
     if not lines:
         return ""
-    return ("<p>Paper claim (§4.1): the incremental term beats the traditional one, above all "
-            "at the interface and the bottom wall.</p><ul>" + "".join(lines) + "</ul>")
+    return (
+        "<p>Paper claim (§4.1): the incremental term beats the traditional one, above all "
+        "at the interface and the bottom wall.</p><ul>" + "".join(lines) + "</ul>"
+    )
 
 
 def section(runs: list[dict[str, Any]]) -> str:
@@ -143,13 +181,15 @@ def section(runs: list[dict[str, Any]]) -> str:
     if ref:
         parts.append(
             "<p>Reference: " + html.escape(ref["kind"]) + ". Consistent values at the probe "
-            "points " + ", ".join(f"{k} = {v:.2f} Pa" for k, v in ref["consistent_pa"].items())
-            + "; incompressible " + ", ".join(f"{k} = {v:.0f} Pa" for k, v in
-                                             ref["incompressible_pa"].items())
+            "points "
+            + ", ".join(f"{k} = {v:.2f} Pa" for k, v in ref["consistent_pa"].items())
+            + "; incompressible "
+            + ", ".join(f"{k} = {v:.0f} Pa" for k, v in ref["incompressible_pa"].items())
             + f"; surface at {ref['surface_level_m']:.5f} m, interface at "
             f"{ref['interface_level_m']:.5f} m. Errors are over t in "
             f"[{matrix[0]['parameters']['metric_window_start']}, "
-            f"{matrix[0]['parameters']['t_end']}] s.</p>")
+            f"{matrix[0]['parameters']['t_end']}] s.</p>"
+        )
     parts.append("<h3>Diffusion forms (cf. SPEC §1.5 table)</h3>")
     rows = [_row(r) for r in matrix]
     parts.append(table(rows).replace("&amp;ndash;", "&ndash;"))

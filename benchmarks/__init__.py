@@ -1,0 +1,1 @@
+"""Throughput benchmarks (``make bench``); never part of the unit tests."""

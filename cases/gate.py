@@ -1,0 +1,633 @@
+"""Regression gate: the latest results against self-references and experiment thresholds.
+
+Two kinds of expectation, both keyed ``"case|tier|variant"``:
+
+* **Self-references** (``reports/self_reference.json``): the status and every metric of a
+  blessed smoke run, each with a tolerance. They detect *any* change beyond the tolerance, in
+  either direction, because at the smoke tier a change means the numerics changed; they move
+  only through an explicit :func:`bless`.
+* **Experiment thresholds** (``cases/thresholds.json``): acceptance bounds a metric must stay
+  below (``max``) or above (``min``), e.g. the project's 1 % settling criterion. The variant
+  part of the key may be ``*``; any of the three parts may be, so one entry covers a family.
+
+:func:`check` turns both into a :class:`GateReport`; :func:`main_check` is the CLI's
+``landslide-vv check``.
+"""
+
+from __future__ import annotations
+
+import datetime as _dt
+import json
+import math
+import os
+import sqlite3
+import sys
+import tempfile
+from collections.abc import Iterable, Mapping
+from contextlib import closing
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+from reports import store
+
+REPO_ROOT = Path(__file__).resolve().parent.parent
+DEFAULT_SELF_REFERENCE = REPO_ROOT / "reports" / "self_reference.json"
+DEFAULT_THRESHOLDS = Path(__file__).resolve().parent / "thresholds.json"
+
+DEFAULT_REL_TOL = 1e-6
+DEFAULT_ABS_TOL = 1e-9
+# A blessed tolerance is this many times the measured run-to-run spread, and never below the
+# floor, so a bit-reproducible solver still tolerates last-digit formatting differences.
+SPREAD_FACTOR = 10.0
+REL_TOL_FLOOR = 1e-9
+
+# Worse is higher: a rise in rank is a regression, any other status change is a change.
+STATUS_RANK = {"ok": 0, "warning": 1, "unstable": 2}
+
+SELF_REFERENCE_NOTE = (
+    "Self-references of the regression gate (landslide-vv check). Each 'case|tier|variant' "
+    "entry holds the status ('_status') and every metric of the blessed run; a later run "
+    "passes a metric when |value - value_ref| <= abs_tol + rel_tol * |value_ref|, a null "
+    "(NaN) reference must stay NaN, and any status change fails. Entries change only through "
+    "an explicit `landslide-vv check --bless`. Tolerances must sit above the solver's "
+    "run-to-run spread on the blessing machine. Without a measurement bless uses rel_tol = "
+    f"{DEFAULT_REL_TOL:g} and abs_tol = {DEFAULT_ABS_TOL:g}, only a starting point. Given two "
+    "runs of the same inputs, bless(..., spread_from=(runs_a, runs_b)) (CLI: --spread-from "
+    "DIR_A DIR_B) measures per metric the largest |a - b| / max(|a|, |b|) over the runs and "
+    f"sets rel_tol = max({SPREAD_FACTOR:g} * measured spread, {REL_TOL_FLOOR:g}); the "
+    "measured spread is recorded under _blessed.<tier>.spread."
+)
+
+
+# Keys -------------------------------------------------------------------------------------
+def run_key(result: Mapping[str, Any]) -> str:
+    """``"case|tier|variant"`` of a result dict."""
+    return f"{result['case']}|{result['tier']}|{result['variant']}"
+
+
+def _split_key(key: str, source: str) -> tuple[str, str, str]:
+    parts = key.split("|")
+    if len(parts) != 3 or not all(parts):
+        raise ValueError(f"{source}: key {key!r} is not 'case|tier|variant'")
+    return parts[0], parts[1], parts[2]
+
+
+def _matches(pattern: str, key: str) -> bool:
+    # maxsplit keeps a variant that itself contains "|" in one piece.
+    return all(p in ("*", k) for p, k in zip(pattern.split("|"), key.split("|", 2), strict=True))
+
+
+def latest_per_key(results: Iterable[Mapping[str, Any]]) -> dict[str, Mapping[str, Any]]:
+    """The latest result (by ``started_utc``, later in the input on ties) per key."""
+    best: dict[str, Mapping[str, Any]] = {}
+    for result in results:
+        key = run_key(result)
+        old = best.get(key)
+        if old is None or str(result.get("started_utc", "")) >= str(old.get("started_utc", "")):
+            best[key] = result
+    return best
+
+
+def _number(value: Any) -> float | None:
+    """A metric as a finite float, or None for NaN/None/infinite (result.json writes every
+    non-finite value as null, so the gate treats them alike)."""
+    if value is None or isinstance(value, bool) or not isinstance(value, int | float):
+        return None
+    value = float(value)
+    return value if math.isfinite(value) else None
+
+
+def _is_bound(value: Any) -> bool:
+    return not isinstance(value, bool) and isinstance(value, int | float) and math.isfinite(value)
+
+
+# Files ------------------------------------------------------------------------------------
+def validate_thresholds(data: Any, source: str = "thresholds") -> dict[str, Any]:
+    """Check the shape of a thresholds mapping; ``ValueError`` names the offending key."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{source}: expected a JSON object, got {type(data).__name__}")
+    for key, entry in data.items():
+        if key.startswith("_"):
+            continue
+        _split_key(key, source)
+        if not isinstance(entry, dict) or not entry:
+            raise ValueError(
+                f"{source}: {key!r}: expected {{metric: {{'max'|'min': bound}}}}, got {entry!r}"
+            )
+        for metric, bound in entry.items():
+            where = f"{source}: {key!r} metric {metric!r}"
+            if not isinstance(bound, dict) or not bound or set(bound) - {"max", "min"}:
+                raise ValueError(
+                    f"{where}: expected {{'max': x}} and/or {{'min': x}}, got {bound!r}"
+                )
+            for side, value in bound.items():
+                if not _is_bound(value):
+                    raise ValueError(f"{where}: {side} must be a finite number, got {value!r}")
+            if bound.get("min", -math.inf) > bound.get("max", math.inf):
+                raise ValueError(f"{where}: min {bound['min']} > max {bound['max']}")
+    return data
+
+
+def validate_self_reference(data: Any, source: str = "self-reference") -> dict[str, Any]:
+    """Check the shape of a self-reference mapping; ``ValueError`` names the offending key."""
+    if not isinstance(data, dict):
+        raise ValueError(f"{source}: expected a JSON object, got {type(data).__name__}")
+    for key, entry in data.items():
+        if key.startswith("_"):
+            continue
+        _split_key(key, source)
+        if not isinstance(entry, dict):
+            raise ValueError(f"{source}: {key!r}: expected an object of metrics, got {entry!r}")
+        for metric, spec in entry.items():
+            where = f"{source}: {key!r} metric {metric!r}"
+            if metric == "_status":
+                if not isinstance(spec, str):
+                    raise ValueError(f"{where}: expected a status string, got {spec!r}")
+                continue
+            if not isinstance(spec, dict) or set(spec) != {"value", "rel_tol", "abs_tol"}:
+                raise ValueError(
+                    f"{where}: expected {{'value', 'rel_tol', 'abs_tol'}}, got {spec!r}"
+                )
+            if spec["value"] is not None and not _is_bound(spec["value"]):
+                raise ValueError(
+                    f"{where}: value must be a finite number or null, got {spec['value']!r}"
+                )
+            for tol in ("rel_tol", "abs_tol"):
+                if not _is_bound(spec[tol]) or spec[tol] < 0:
+                    raise ValueError(
+                        f"{where}: {tol} must be a finite number >= 0, got {spec[tol]!r}"
+                    )
+    return data
+
+
+def _load_json(path: Path) -> Any:
+    try:
+        return json.loads(Path(path).read_text())
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{path}: not valid JSON ({err})") from None
+
+
+def load_thresholds(path: str | Path = DEFAULT_THRESHOLDS) -> dict[str, Any]:
+    """The validated thresholds file."""
+    return validate_thresholds(_load_json(Path(path)), str(path))
+
+
+def load_self_reference(path: str | Path = DEFAULT_SELF_REFERENCE) -> dict[str, Any]:
+    """The validated self-reference file (``FileNotFoundError`` if it was never blessed)."""
+    return validate_self_reference(_load_json(Path(path)), str(path))
+
+
+def _write_json_atomic(path: Path, payload: Mapping[str, Any]) -> None:
+    # Temp file in the same directory + fsync + os.replace: the gate never reads half a file,
+    # and a crash leaves the previous reference in place.
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            json.dump(payload, fh, indent=2, sort_keys=True, allow_nan=False)
+            fh.write("\n")
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
+# Spread and bless -------------------------------------------------------------------------
+def measure_spread(
+    results_a: Iterable[Mapping[str, Any]], results_b: Iterable[Mapping[str, Any]]
+) -> dict[str, float]:
+    """Per metric, the largest ``|a - b| / max(|a|, |b|)`` over the runs both sets share.
+
+    Two NaN values agree (spread 0); NaN in one run only gives ``inf``, which :func:`bless`
+    refuses, since no tolerance covers a metric that is not reproducible.
+    """
+    a, b = latest_per_key(results_a), latest_per_key(results_b)
+    common = sorted(a.keys() & b.keys())
+    if not common:
+        raise ValueError("measure_spread: the two result sets share no case|tier|variant")
+    spread: dict[str, float] = {}
+    for key in common:
+        ma, mb = a[key]["metrics"], b[key]["metrics"]
+        for name in ma.keys() & mb.keys():
+            va, vb = _number(ma[name]), _number(mb[name])
+            if va is None or vb is None:
+                diff = 0.0 if va is None and vb is None else math.inf
+            else:
+                scale = max(abs(va), abs(vb))
+                diff = abs(va - vb) / scale if scale > 0 else 0.0
+            spread[name] = max(spread.get(name, 0.0), diff)
+    return dict(sorted(spread.items()))
+
+
+def bless(
+    conn_or_runs: sqlite3.Connection | Iterable[Mapping[str, Any]],
+    path: str | Path = DEFAULT_SELF_REFERENCE,
+    *,
+    tier: str = "smoke",
+    rel_tol: float = DEFAULT_REL_TOL,
+    abs_tol: float = DEFAULT_ABS_TOL,
+    spread_from: tuple[Iterable[Mapping[str, Any]], Iterable[Mapping[str, Any]]] | None = None,
+) -> dict[str, Any]:
+    """Write the latest ``tier`` results as the new self-reference; returns what was written.
+
+    ``conn_or_runs`` is a store connection (its latest runs at ``tier``) or result dicts.
+    Entries of ``tier`` are replaced as a whole (a run no longer made stops being expected);
+    entries of other tiers are kept. With ``spread_from`` each metric's ``rel_tol`` is
+    ``max(SPREAD_FACTOR * spread, REL_TOL_FLOOR)`` (metrics the spread runs lack keep
+    ``rel_tol``), and the spread is recorded in the file.
+    """
+    if not (_is_bound(rel_tol) and rel_tol >= 0 and _is_bound(abs_tol) and abs_tol >= 0):
+        raise ValueError(
+            f"bless: tolerances must be finite and >= 0, got rel_tol={rel_tol}, abs_tol={abs_tol}"
+        )
+    if isinstance(conn_or_runs, sqlite3.Connection):
+        runs = store.latest_runs(conn_or_runs, tier=tier)
+    else:
+        runs = [r for r in latest_per_key(conn_or_runs).values() if r["tier"] == tier]
+    if not runs:
+        raise ValueError(f"bless: no {tier!r} results to bless")
+    spread = measure_spread(*spread_from) if spread_from is not None else None
+    if spread is not None:
+        unreproducible = sorted(m for m, s in spread.items() if not math.isfinite(s))
+        if unreproducible:
+            raise ValueError(
+                f"bless: NaN in only one of the two spread runs for "
+                f"{', '.join(unreproducible)}; cannot set a tolerance"
+            )
+    path = Path(path)
+    old = load_self_reference(path) if path.exists() else {}
+    doc: dict[str, Any] = {
+        k: v
+        for k, v in old.items()
+        if not k.startswith("_") and _split_key(k, str(path))[1] != tier
+    }
+    for run in runs:
+        entry: dict[str, Any] = {"_status": run["status"]}
+        for name, value in run["metrics"].items():
+            tol = (
+                max(SPREAD_FACTOR * spread[name], REL_TOL_FLOOR)
+                if spread is not None and name in spread
+                else rel_tol
+            )
+            entry[name] = {"value": _number(value), "rel_tol": tol, "abs_tol": abs_tol}
+        doc[run_key(run)] = entry
+    blessed = dict(old.get("_blessed", {}))
+    blessed[tier] = {
+        "utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
+        "n_runs": len(runs),
+        "git_commits": sorted({str(r.get("git_commit")) for r in runs}),
+        "solver_fingerprints": sorted({str(r.get("solver_fingerprint")) for r in runs}),
+        "rel_tol_default": rel_tol,
+        "abs_tol": abs_tol,
+        "spread": spread,
+    }
+    doc["_blessed"] = blessed
+    doc["_note"] = SELF_REFERENCE_NOTE
+    validate_self_reference(doc, str(path))
+    _write_json_atomic(path, doc)
+    return doc
+
+
+# Check ------------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class GateRow:
+    """One comparison: a metric or the status of one run against a reference or bound."""
+
+    case: str
+    tier: str
+    variant: str
+    metric: str
+    reference: str
+    value: str
+    change_abs: float | None
+    change_rel: float | None
+    verdict: str
+    ok: bool
+
+
+@dataclass
+class GateReport:
+    """Every comparison of one gate run; ``ok`` when none failed."""
+
+    rows: list[GateRow] = field(default_factory=list)
+    n_runs: int = 0
+
+    @property
+    def failures(self) -> list[GateRow]:
+        """The rows that failed."""
+        return [r for r in self.rows if not r.ok]
+
+    @property
+    def ok(self) -> bool:
+        """True when no comparison failed."""
+        return not self.failures
+
+    def table(self, *, all_rows: bool = False) -> str:
+        """Fixed-width text: a summary line, then the failed rows (every row if
+        ``all_rows``)."""
+        shown = self.rows if all_rows else self.failures
+        head = (
+            f"regression gate: {len(self.failures)} failure(s) in {len(self.rows)} "
+            f"check(s) of {self.n_runs} run(s)"
+        )
+        if not shown:
+            return head
+        header = (
+            "case",
+            "tier",
+            "variant",
+            "metric",
+            "reference/bound",
+            "value",
+            "change",
+            "change %",
+            "verdict",
+        )
+        cells = [header] + [
+            (
+                r.case,
+                r.tier,
+                r.variant,
+                r.metric,
+                r.reference,
+                r.value,
+                _fmt_change(r.change_abs),
+                _fmt_percent(r.change_rel),
+                r.verdict,
+            )
+            for r in shown
+        ]
+        widths = [max(len(row[i]) for row in cells) for i in range(len(header))]
+        lines = [
+            "  ".join(c.ljust(w) for c, w in zip(row, widths, strict=True)).rstrip()
+            for row in cells
+        ]
+        lines.insert(1, "  ".join("-" * w for w in widths))
+        return "\n".join([head, *lines])
+
+
+def _fmt(value: float | None) -> str:
+    return "NaN" if value is None else f"{value:.6g}"
+
+
+def _fmt_change(value: float | None) -> str:
+    return "" if value is None else f"{value:+.3g}"
+
+
+def _fmt_percent(value: float | None) -> str:
+    return "" if value is None else f"{100.0 * value:+.3g} %"
+
+
+def _relative(diff: float, scale: float) -> float | None:
+    return diff / abs(scale) if scale != 0 else None
+
+
+def _compare_reference(
+    key: str, run: Mapping[str, Any] | None, entry: Mapping[str, Any]
+) -> list[GateRow]:
+    case, tier, variant = _split_key(key, "self-reference")
+    if run is None:
+        return [
+            GateRow(
+                case, tier, variant, "(run)", "recorded", "missing", None, None, "missing", False
+            )
+        ]
+    rows = []
+    ref_status = entry.get("_status")
+    if ref_status is not None:
+        status = run["status"]
+        worse = STATUS_RANK.get(status, math.inf) > STATUS_RANK.get(ref_status, math.inf)
+        verdict = (
+            "ok" if status == ref_status else "status regressed" if worse else "status changed"
+        )
+        rows.append(
+            GateRow(
+                case,
+                tier,
+                variant,
+                "status",
+                ref_status,
+                status,
+                None,
+                None,
+                verdict,
+                status == ref_status,
+            )
+        )
+    metrics = run["metrics"]
+    for name, spec in entry.items():
+        if name == "_status":
+            continue
+        ref = spec["value"]
+        allowed = spec["abs_tol"] + spec["rel_tol"] * abs(ref or 0.0)
+        ref_text = "NaN" if ref is None else f"{ref:.6g} +/- {allowed:.2g}"
+        if name not in metrics:
+            rows.append(
+                GateRow(
+                    case,
+                    tier,
+                    variant,
+                    name,
+                    ref_text,
+                    "(absent)",
+                    None,
+                    None,
+                    "metric missing",
+                    False,
+                )
+            )
+            continue
+        value = _number(metrics[name])
+        diff = rel = None
+        if ref is None or value is None:
+            verdict = (
+                "ok"
+                if ref is None and value is None
+                else "became NaN"
+                if value is None
+                else "no longer NaN"
+            )
+        else:
+            diff = value - ref
+            rel = _relative(diff, ref)
+            verdict = "ok" if abs(diff) <= allowed else "beyond tolerance"
+        rows.append(
+            GateRow(
+                case,
+                tier,
+                variant,
+                name,
+                ref_text,
+                _fmt(value),
+                diff,
+                rel,
+                verdict,
+                verdict == "ok",
+            )
+        )
+    return rows
+
+
+def _compare_thresholds(run: Mapping[str, Any], thresholds: Mapping[str, Any]) -> list[GateRow]:
+    case, tier, variant = run["case"], run["tier"], run["variant"]
+    rows = []
+    entries = [
+        e
+        for pattern, e in thresholds.items()
+        if not pattern.startswith("_") and _matches(pattern, run_key(run))
+    ]
+    if entries and run["status"] == "unstable":
+        # Metrics of a run its checks stopped describe a partial run; an acceptance bound
+        # cannot count as met by it even if the numbers happen to be inside.
+        rows.append(
+            GateRow(
+                case,
+                tier,
+                variant,
+                "status",
+                "not unstable",
+                "unstable",
+                None,
+                None,
+                "unstable",
+                False,
+            )
+        )
+    metrics = run["metrics"]
+    for entry in entries:
+        for name, bound in entry.items():
+            for side in ("max", "min"):
+                if side not in bound:
+                    continue
+                limit = float(bound[side])
+                ref_text = f"{side} {limit:.6g}"
+                if name not in metrics:
+                    rows.append(
+                        GateRow(
+                            case,
+                            tier,
+                            variant,
+                            name,
+                            ref_text,
+                            "(absent)",
+                            None,
+                            None,
+                            "metric missing",
+                            False,
+                        )
+                    )
+                    continue
+                value = _number(metrics[name])
+                if value is None:
+                    rows.append(
+                        GateRow(
+                            case, tier, variant, name, ref_text, "NaN", None, None, "NaN", False
+                        )
+                    )
+                    continue
+                diff = value - limit
+                passed = diff <= 0 if side == "max" else diff >= 0
+                verdict = "ok" if passed else f"{'above' if side == 'max' else 'below'} {side}"
+                rows.append(
+                    GateRow(
+                        case,
+                        tier,
+                        variant,
+                        name,
+                        ref_text,
+                        _fmt(value),
+                        diff,
+                        _relative(diff, limit),
+                        verdict,
+                        passed,
+                    )
+                )
+    return rows
+
+
+def check(
+    latest: Iterable[Mapping[str, Any]],
+    self_ref: Mapping[str, Any],
+    thresholds: Mapping[str, Any],
+    *,
+    tier: str | None = None,
+) -> GateReport:
+    """Compare results with self-references and thresholds.
+
+    ``latest`` are result dicts (from :func:`reports.store.latest_runs` or result.json files;
+    of several with one key the latest counts). ``tier`` restricts runs and references to
+    one tier, so checking the smoke tier does not report standard references as missing.
+    A reference whose run is absent fails as "missing"; thresholds apply to the runs present.
+    """
+    validate_self_reference(self_ref)
+    validate_thresholds(thresholds)
+    runs = {k: r for k, r in latest_per_key(latest).items() if tier in (None, r["tier"])}
+    report = GateReport(n_runs=len(runs))
+    for key, entry in sorted(self_ref.items()):
+        if key.startswith("_") or tier not in (None, _split_key(key, "self-reference")[1]):
+            continue
+        report.rows.extend(_compare_reference(key, runs.get(key), entry))
+    for key in sorted(runs):
+        report.rows.extend(_compare_thresholds(runs[key], thresholds))
+    return report
+
+
+# CLI --------------------------------------------------------------------------------------
+def main_check(
+    *,
+    history: str | Path | None = None,
+    tier: str = "smoke",
+    do_bless: bool = False,
+    thresholds_path: str | Path = DEFAULT_THRESHOLDS,
+    self_reference_path: str | Path = DEFAULT_SELF_REFERENCE,
+    runs_dir: str | Path | None = None,
+    spread_from: tuple[str | Path, str | Path] | None = None,
+    show_all: bool = False,
+    out: TextIO | None = None,
+) -> int:
+    """``landslide-vv check``: 0 when the gate passes (or after blessing), 1 on a regression,
+    2 when an input (store, reference or thresholds file) is unusable.
+
+    ``runs_dir`` is first imported into the store, so results made before the store existed
+    (or by a run that did not record) are gated too. The table goes to ``out`` (default
+    stdout), errors to stderr.
+    """
+    out = sys.stdout if out is None else out
+    try:
+        with closing(store.open_store(history)) as conn:
+            if runs_dir is not None:
+                n_new = store.import_run_dirs(conn, runs_dir)
+                print(f"imported {n_new} new run(s) from {runs_dir}", file=out)
+            if do_bless:
+                spread_runs = (
+                    None
+                    if spread_from is None
+                    else (store.load_results(spread_from[0]), store.load_results(spread_from[1]))
+                )
+                doc = bless(conn, self_reference_path, tier=tier, spread_from=spread_runs)
+                n = doc["_blessed"][tier]["n_runs"]
+                print(f"blessed {n} {tier} run(s) -> {self_reference_path}", file=out)
+                return 0
+            latest = store.latest_runs(conn, tier=tier)
+        report = check(
+            latest,
+            load_self_reference(self_reference_path),
+            load_thresholds(thresholds_path),
+            tier=tier,
+        )
+    except FileNotFoundError as err:
+        hint = (
+            " (run `landslide-vv check --bless` to create it)"
+            if Path(err.filename or "") == Path(self_reference_path)
+            else ""
+        )
+        print(f"landslide-vv check: {err.filename}: no such file{hint}", file=sys.stderr)
+        return 2
+    except (ValueError, RuntimeError, sqlite3.Error) as err:
+        print(f"landslide-vv check: {err}", file=sys.stderr)
+        return 2
+    print(report.table(all_rows=show_all), file=out)
+    return 0 if report.ok else 1

@@ -1,0 +1,65 @@
+"""The landslide-vv command: clear errors for bad input, a run writes its files, report."""
+
+import json
+
+import pytest
+
+from cases.cli import main
+
+
+@pytest.mark.parametrize(
+    ("argv", "needle"),
+    [
+        (["run", "no-such-case"], "unknown case 'no-such-case'"),
+        (["run", "stratified-column", "--dx", "0"], "dx must be a finite length > 0"),
+        (["run", "stratified-column", "--dx", "-0.01"], "dx must be a finite length > 0"),
+        (["run", "stratified-column", "--dx", "0.1"], "too coarse for the stratified column"),
+        (["run", "stratified-column", "--set", "nonsense=1"], "unknown parameter 'nonsense'"),
+        (["run", "stratified-column", "--set", "c0=fast"], "expects a float"),
+        (["run", "stratified-column", "--set", "density_diffusion=magic"], "density_diffusion"),
+        (["run", "stratified-column", "--tier", "huge"], "has no tier 'huge'"),
+        (["run", "stratified-column", "--variant", "odd"], "has no variant 'odd'"),
+    ],
+)
+def test_bad_input_gets_a_clear_error(argv, needle, capsys, tmp_path):
+    assert main([*argv, "--out", str(tmp_path), "--history", str(tmp_path / "h.sqlite")]) == 2
+    assert needle in capsys.readouterr().err
+
+
+def test_run_writes_result_and_report_draws_it(tmp_path, capsys):
+    out = tmp_path / "runs" / "col"
+    hist = str(tmp_path / "h.sqlite")
+    argv = [
+        "run",
+        "stratified-column",
+        "--set",
+        "t_end=2.5",
+        "--set",
+        "initial_state=hydrostatic",
+        "--out",
+        str(out),
+        "--quiet",
+        "--history",
+        hist,
+    ]
+    assert main(argv) == 0
+    res = json.loads((out / "result.json").read_text())
+    assert res["status"] == "ok" and res["t_reached"] == pytest.approx(2.5)
+    assert {"p_relerr_mean_P1", "p_relerr_max_Pint", "settle_time_P2", "p_drift_pa_s_Pint"} <= set(
+        res["metrics"]
+    )
+    assert res["parameters"]["density_diffusion"] == "incremental"
+    assert (out / "probes.csv").exists() and (out / "particles_final.csv").exists()
+    # identical inputs are not recomputed
+    assert main(argv) == 0
+    assert json.loads((out / "result.json").read_text())["started_utc"] == res["started_utc"]
+    site = tmp_path / "site"
+    assert main(["report", "--runs", str(tmp_path / "runs"), "--site", str(site)]) == 0
+    page = (site / "index.html").read_text()
+    assert "<svg" in page and "stratified-column" in page and "Diffusion forms" in page
+
+
+def test_list_shows_tiers_with_particle_counts(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    assert "stratified-column" in out and "2400 particles" in out and "smoke" in out

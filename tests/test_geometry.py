@@ -1,0 +1,66 @@
+"""Walls, signed distance, ghost layers and lattice filling (SPEC §2.1)."""
+
+import numpy as np
+import pytest
+
+from solver.config import ConfigError
+from solver.geometry import Wall, build_ghosts, lattice_points, signed_distance
+
+TANK = Wall(np.array([[0.0, 0.45], [0.0, 0.0], [0.6, 0.0], [0.6, 0.45]]))
+
+
+def test_signed_distance_sides_and_corners():
+    pts = np.array(
+        [[0.3, 0.2], [-0.01, 0.2], [0.3, -0.02], [-0.03, -0.04], [0.01, 0.02], [0.61, 0.1]]
+    )
+    sd = signed_distance(pts, [TANK])
+    np.testing.assert_allclose(sd, [0.2, -0.01, -0.02, -0.05, 0.01, -0.01], atol=1e-12)
+
+
+def test_column_ghost_count_and_layout():
+    # SPEC §5.1: 4 rows under the 0.6 m floor extended by 4 dx each side (68 x 4) and 4
+    # columns beside each 0.45 m wall (45 x 4), less the 3 + 3 corner points farther than
+    # 2h from the fluid corner.
+    g = build_ghosts([TANK], 0.01)
+    assert len(g.positions) == 68 * 4 + 2 * 45 * 4 - 6
+    assert np.all(signed_distance(g.positions, [TANK]) < 0)
+    # lattice-aligned with the fluid lattice ((i + 1/2) dx)
+    frac = np.mod(g.positions / 0.01 - 0.5, 1.0)
+    assert np.all(np.minimum(frac, 1 - frac) < 1e-9)
+    # normals point into the fluid
+    floor = g.positions[:, 1] < 0
+    side = (g.positions[:, 0] < 0) & ~floor
+    assert np.allclose(g.normals[floor], [0, 1]) and np.allclose(g.normals[side], [1, 0])
+
+
+def test_ghosts_fill_a_slope_and_its_toe_without_overlaps():
+    wall = Wall(np.array([[-0.5, 0.5], [0.0, 0.0], [1.0, 0.0]]))
+    dx = 0.01
+    g = build_ghosts([wall], dx)
+    d = np.hypot(*(g.positions[:, None, :] - g.positions[None, :, :]).transpose(2, 0, 1))
+    np.fill_diagonal(d, np.inf)
+    assert d.min() >= 0.6 * dx - 1e-12
+    # No holes: every fluid point within 2h of the wall has a ghost at most one spacing
+    # farther away than its wall foot (a ghost right below the foot is 0.5 dx farther).
+    fluid = lattice_points(np.array([[-0.45, 0.5], [0.0, 0.0], [0.9, 0.0], [0.9, 0.5]]), dx, [wall])
+    sd = signed_distance(fluid, [wall])
+    near, sd = fluid[sd < 0.04], sd[sd < 0.04]
+    dmin = np.min(
+        np.hypot(*(near[:, None, :] - g.positions[None, :, :]).transpose(2, 0, 1)), axis=1
+    )
+    assert len(near) > 100 and (dmin - sd).max() < dx
+
+
+def test_lattice_fill_respects_walls_and_polygon():
+    pts = lattice_points(np.array([[0, 0], [0.6, 0], [0.6, 0.2], [0, 0.2]]), 0.01, [TANK])
+    assert len(pts) == 60 * 20
+    assert signed_distance(pts, [TANK]).min() >= 0.005 - 1e-12
+
+
+def test_bad_geometry_is_rejected_with_a_clear_error():
+    with pytest.raises(ConfigError, match="two"):
+        Wall(np.array([[0.0, 0.0]]))
+    with pytest.raises(ConfigError, match="coincident"):
+        Wall(np.array([[0.0, 0.0], [0.0, 0.0], [1.0, 0.0]]))
+    with pytest.raises(ConfigError, match="dx"):
+        build_ghosts([TANK], -0.01)

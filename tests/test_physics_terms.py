@@ -1,0 +1,186 @@
+"""Each physics term against a hand-computable case (SPEC §1.4-1.6, §2.2)."""
+
+import numpy as np
+import pytest
+
+from solver.config import ConfigError, Numerics, Physics
+from solver.eos import pressure, pressure_array
+from solver.integrator import RK4Integrator, time_step
+from solver.momentum import harmonic_viscosity, pressure_pair, viscous_pair
+from solver.particles import KIND_FLUID, KIND_GHOST, make_particles
+from solver.renormalisation import guarded_inverse, min_eigenvalue
+from tests.conftest import box_scene, lattice
+
+
+def test_eos_linear_and_tait():
+    c0 = 20.0
+    assert pressure(1000.0, 1000.0, c0, 1.0) == 0.0
+    assert np.isclose(pressure(1001.0, 1000.0, c0, 1.0), c0**2)
+    # Any gamma has sound speed c0 at rho0: dp/drho = c0^2 (SPEC E4).
+    eps = 1e-4
+    for gamma in (0.1, 7.0):
+        dp = pressure(1000 + eps, 1000, c0, gamma) - pressure(1000 - eps, 1000, c0, gamma)
+        assert np.isclose(dp / (2 * eps), c0**2, rtol=1e-6)
+    rho = np.array([990.0, 1010.0])
+    np.testing.assert_allclose(
+        pressure_array(rho, np.full(2, 1000.0), c0, 7.0),
+        [pressure(r, 1000.0, c0, 7.0) for r in rho],
+    )
+
+
+def test_renormalisation_guard_and_inverse():
+    assert np.isclose(min_eigenvalue(2.0, 0.0, 0.5), 0.5)
+    l11, l12, l22 = guarded_inverse(2.0, 0.5, 1.0)
+    np.testing.assert_allclose(
+        np.array([[l11, l12], [l12, l22]]) @ [[2.0, 0.5], [0.5, 1.0]], np.eye(2), atol=1e-12
+    )
+    assert guarded_inverse(0.05, 0.0, 1.0) == (1.0, 0.0, 1.0)
+
+
+def test_pair_terms_are_antisymmetric_and_the_harmonic_mean_is_right():
+    fv, rx, ry = -3.0, 0.01, -0.004
+    a = pressure_pair(100.0, 300.0, fv, rx, ry)
+    b = pressure_pair(300.0, 100.0, fv, -rx, -ry)
+    np.testing.assert_allclose(a, [-v for v in b])
+    assert harmonic_viscosity(0.02, 0.02) == pytest.approx(0.04)
+    assert harmonic_viscosity(0.02, 0.001) == pytest.approx(4 * 0.02 * 0.001 / 0.021)
+    assert harmonic_viscosity(0.0, 0.0) == 0.0
+    h, r2 = 0.02, rx * rx + ry * ry
+    va = viscous_pair(0.04, fv, r2, h, 1.0, 0.0)
+    vb = viscous_pair(0.04, fv, r2, h, -1.0, 0.0)
+    assert va[0] < 0 and np.allclose(va, [-v for v in vb])  # decelerates the faster particle
+
+
+def test_time_step_limits():
+    num = Numerics(dx_m=0.01, c0_m_s=20.0)
+    dt, lim = time_step(num, nu_max=1e-6, acc_max=9.81)
+    assert lim == "acoustic" and dt == pytest.approx(1.25 * 0.02 / 20)
+    dt, lim = time_step(num, nu_max=1.0, acc_max=9.81)
+    assert lim == "viscous" and dt == pytest.approx(0.125 * 0.02**2 / 1.0)
+    dt, lim = time_step(num, nu_max=0.0, acc_max=1e6)
+    assert lim == "force" and dt == pytest.approx(0.25 * np.sqrt(0.02 / 1e6))
+
+
+def test_config_rejects_bad_values_by_name():
+    with pytest.raises(ConfigError, match="dx_m"):
+        Numerics(dx_m=-0.01, c0_m_s=20.0)
+    with pytest.raises(ConfigError, match="c0_m_s"):
+        Numerics(dx_m=0.01, c0_m_s=float("nan"))
+    with pytest.raises(ConfigError, match="density_diffusion"):
+        Physics(density_diffusion="fancy")
+
+
+def _evaluated(scene, **kw):
+    integ = RK4Integrator(scene.particles, scene.physics, scene.numerics, scene.bounds)
+    integ.evaluate(first_stage=True)
+    return integ
+
+
+def test_ghost_pressure_eq36_is_exact_on_a_hydrostatic_state():
+    # Eq. 36 extrapolates a linear pressure field of uniform density exactly: the Shepard mean
+    # is p at the weighted centroid and the (g . r_sf) term adds the hydrostatic increment.
+    # Uniform rho needs c0 -> large; the residual is then the O(g d / c0^2) density variation.
+    c0, depth = 2000.0, 0.1
+    scene = box_scene(0.2, depth, 0.01, c0=c0)
+    integ = _evaluated(scene)
+    pt, wk = integ.particles, integ.work
+    fluid_xy = np.column_stack([pt.x[pt.kind == KIND_FLUID], pt.y[pt.kind == KIND_FLUID]])
+    gap = np.array(
+        [np.min(np.hypot(*(fluid_xy - [x, y]).T)) for x, y in zip(pt.x, pt.y, strict=True)]
+    )
+    # ghosts in reach of fluid (the others get p_s = 0 by definition) and below the surface
+    ghosts = (pt.kind == KIND_GHOST) & (pt.y < depth - 0.04) & (gap < 0.04)
+    exact = 1000.0 * 9.81 * (depth - pt.y[ghosts])
+    err = np.abs(wk.p[ghosts] - exact)
+    assert err.max() < 1e-6 * exact.max()
+
+
+def test_hydrostatic_box_is_nearly_at_rest_and_d_vanishes_in_the_interior():
+    scene = box_scene(0.3, 0.2, 0.01, c0=20.0, diffusion="incremental")
+    integ = _evaluated(scene)
+    pt, wk = integ.particles, integ.work
+    f = pt.kind == KIND_FLUID
+    # 4h from walls and surface: the neighbours' own G then see no ghost or cut support.
+    interior = f & (pt.y < 0.2 - 0.08) & (pt.y > 0.08) & (pt.x > 0.08) & (pt.x < 0.22)
+    # Linear delta-rho away from the surface: the corrected diffusion vanishes to round-off
+    # (SPEC §1.5 check), and the interior acceleration is the lattice error of grad p only.
+    assert np.abs(wk.diffusion[interior]).max() < 1e-9
+    acc = np.hypot(wk.ax[interior], wk.ay[interior])
+    assert acc.max() < 0.02 * 9.81
+
+
+def test_corrected_diffusion_is_exact_for_a_linear_field_with_truncated_support():
+    # A free-surface patch (support cut on one side): D = 0 for the renormalised forms,
+    # non-zero for the uncorrected Molteni form (the volume source SPEC §1.5 warns about).
+    dx = 0.01
+    pts = lattice(12, 12, dx, jitter=0.1, seed=1)
+    grad = np.array([3.0, -7.0])
+    rho0 = 1000.0
+    rho = rho0 + pts @ grad
+    out = {}
+    for form in ("incremental", "delta_sph_same_phase", "molteni_same_phase"):
+        pt = make_particles(
+            pts,
+            np.zeros(len(pts), int),
+            np.array([rho0]),
+            np.array([1e-3]),
+            dx,
+            np.zeros((0, 2)),
+            np.zeros((0, 2)),
+            rho_init=rho,
+        )
+        from solver.simulation import Scene
+
+        scene = Scene(
+            pt,
+            Physics(density_diffusion=form, gravity_m_s2=(0.0, 0.0)),
+            Numerics(dx_m=dx, c0_m_s=20.0),
+            [],
+            (-0.05, 0.17, -0.05, 0.17),
+            [],
+        )
+        integ = _evaluated(scene)
+        p = integ.particles
+        corner = (p.x < 0.03) & (p.y < 0.03)
+        out[form] = np.abs(integ.work.diffusion[corner]).max()
+    assert out["incremental"] < 1e-8 and out["delta_sph_same_phase"] < 1e-8
+    assert out["molteni_same_phase"] > 1.0
+
+
+def test_momentum_is_conserved_between_fluid_particles():
+    # Without walls and gravity, pressure and viscous pair forces cancel in sum m_i a_i.
+    dx = 0.01
+    pts = lattice(15, 15, dx, jitter=0.2, seed=2)
+    rng = np.random.default_rng(5)
+    rho = 1000.0 * (1 + 0.01 * rng.standard_normal(len(pts)))
+    phase = (pts[:, 1] > 0.07).astype(int)
+    pt = make_particles(
+        pts,
+        phase,
+        np.array([1000.0, 1000.0]),
+        np.array([0.02, 0.001]),
+        dx,
+        np.zeros((0, 2)),
+        np.zeros((0, 2)),
+        rho_init=rho,
+    )
+    pt.u[:] = rng.standard_normal(len(pts))
+    pt.v[:] = rng.standard_normal(len(pts))
+    from solver.simulation import Scene
+
+    scene = Scene(
+        pt,
+        Physics(gravity_m_s2=(0.0, 0.0)),
+        Numerics(dx_m=dx, c0_m_s=20.0),
+        [],
+        (-0.05, 0.2, -0.05, 0.2),
+        [],
+    )
+    integ = _evaluated(scene)
+    p, wk = integ.particles, integ.work
+    m = p.mass
+    total = np.array([np.sum(m * wk.ax), np.sum(m * wk.ay)])
+    scale = np.sum(m * np.hypot(wk.ax, wk.ay))
+    assert np.abs(total).max() < 1e-12 * scale
+    # continuity conserves nothing pairwise, but its discrete divergence of a uniform
+    # velocity field must vanish: shift all velocities and compare
