@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from cases.case import CaseError
+from cases.convergence import converge, format_study
 from cases.gate import DEFAULT_SELF_REFERENCE, DEFAULT_THRESHOLDS, main_check
 from cases.harness import DEFAULT_RUNS, run_case, variant_tag
 from cases.registry import CATALOGUE, get_case
@@ -116,6 +117,22 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_converge(args: argparse.Namespace) -> int:
+    case = get_case(args.case)
+    study = converge(
+        case,
+        args.dx,
+        tier=args.tier,
+        runs_dir=Path(args.runs),
+        sets=_parse_sets(args.set),
+        variant=args.variant,
+        force=args.force,
+        progress=not args.quiet,
+    )
+    print(format_study(study))
+    return 0
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     return main_check(
         history=args.history,
@@ -152,6 +169,15 @@ def main(argv: list[str] | None = None) -> int:
     v.add_argument("--no-report", action="store_true")
     v.add_argument("--quiet", action="store_true")
     v.add_argument("--history", help="result store (default reports/history.sqlite)")
+    cv = sub.add_parser("converge", help="run a case at several dx and fit the observed order")
+    cv.add_argument("case")
+    cv.add_argument("--dx", type=float, nargs="+", required=True)
+    cv.add_argument("--tier", default="standard")
+    cv.add_argument("--variant")
+    cv.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    cv.add_argument("--runs", default=str(DEFAULT_RUNS))
+    cv.add_argument("--force", action="store_true")
+    cv.add_argument("--quiet", action="store_true")
     rep = sub.add_parser("report", help="write the HTML report from the recorded runs")
     rep.add_argument("--runs", default=str(DEFAULT_RUNS))
     rep.add_argument("--site", default=str(DEFAULT_RUNS.parent / "site"))
@@ -187,6 +213,7 @@ def main(argv: list[str] | None = None) -> int:
         "validate": cmd_validate,
         "report": cmd_report,
         "check": cmd_check,
+        "converge": cmd_converge,
     }
     try:
         return handlers[args.command](args)

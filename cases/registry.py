@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from cases.case import Case, CaseError
+from cases.catalogue.channel_flows import Couette, Poiseuille
 from cases.catalogue.stratified_column import StratifiedColumn
 
-CATALOGUE: dict[str, Case] = {c.name: c for c in (StratifiedColumn(),)}
+CATALOGUE: dict[str, Case] = {c.name: c for c in (StratifiedColumn(), Poiseuille(), Couette())}
 
 
 def get_case(name: str) -> Case:

@@ -60,9 +60,10 @@ def diffused_field_array(
     c0: float,
     mode: int,
     out: np.ndarray,
+    n_owned: int,
 ) -> None:
     """The diffused field of every particle, once per stage, so pair loops only read it."""
-    for i in prange(rho.shape[0]):
+    for i in prange(n_owned):
         out[i] = diffused_field(mode, kind[i], rho[i], rho0[i], p[i], c0)
 
 
@@ -80,6 +81,7 @@ def diffusion_gradient(
     mode: int,
     grad_x: np.ndarray,
     grad_y: np.ndarray,
+    n_owned: int,
 ) -> None:
     """Renormalised gradient G_i of the diffused field (Eq. 12) for every fluid particle.
 
@@ -87,7 +89,7 @@ def diffusion_gradient(
     even where the form's neighbour set is truncated (interface, wall).
     """
     s2 = 4.0 * h * h
-    for i in prange(x.shape[0]):
+    for i in prange(n_owned):
         if kind[i] != KIND_FLUID:
             continue
         fi = field[i]

@@ -37,9 +37,10 @@ def update_pressure_and_volume(
     gamma: float,
     p: np.ndarray,
     vol: np.ndarray,
+    n_owned: int,
 ) -> None:
     """Pressure and volume m/rho of every fluid particle; ghosts keep theirs."""
-    for i in prange(rho.shape[0]):
+    for i in prange(n_owned):
         if kind[i] == KIND_FLUID:
             p[i] = pressure(rho[i], rho0[i], c0, gamma)
             vol[i] = mass[i] / rho[i]

@@ -16,6 +16,7 @@ from .density_diffusion import diffused_field_array, diffusion_gradient, is_corr
 from .eos import update_pressure_and_volume
 from .neighbours import NeighbourList, build_neighbour_list, sort_by_cell
 from .particles import KIND_FLUID, ParticleSet
+from .periodic import image_sources, refresh_field, refresh_positions, wrap
 from .rates import fluid_rates
 from .walls import update_ghosts
 
@@ -61,9 +62,10 @@ def rk4_update(
     ku: np.ndarray,
     kv: np.ndarray,
     kr: np.ndarray,
+    n_owned: int,
 ) -> None:
     """Accumulate stage ``stage`` (0..3) and move to the next stage state or to Y^{n+1}."""
-    for i in prange(x.shape[0]):
+    for i in prange(n_owned):
         if kind[i] != KIND_FLUID:
             continue
         rx = u[i]
@@ -130,7 +132,12 @@ class Workspace:
 
 
 class RK4Integrator:
-    """Owns the particle set, its cell binning and scratch arrays; advances by one step."""
+    """Owns the particle set, its neighbour lists and scratch arrays; advances by one step.
+
+    ``particles`` holds the owned particles. With periodic sides the kernels work on a larger
+    set (owned first, then images); ``particles`` then holds views of its first part, so what
+    the kernels write is what every caller sees.
+    """
 
     def __init__(
         self,
@@ -138,39 +145,82 @@ class RK4Integrator:
         physics: Physics,
         numerics: Numerics,
         bounds: tuple[float, float, float, float],
+        periodic: tuple[bool, bool] = (False, False),
     ) -> None:
         self.particles = particles
         self.physics = physics
         self.numerics = numerics
         self.bounds = bounds
+        self.periodic = periodic
+        self.full = particles
+        self.n_owned = len(particles)
+        self.origin = np.zeros(0, np.int64)
+        self.shift_x = np.zeros(0)
+        self.shift_y = np.zeros(0)
         self.work = Workspace.allocate(len(particles))
         self.neighbours: NeighbourList = self.rebin()
 
+    def _cell_bounds(self) -> tuple[float, float, float, float]:
+        """The box, grown by the list radius on periodic sides so that images are binned."""
+        r = self.numerics.support_m * (1.0 + self.numerics.skin)
+        xmin, xmax, ymin, ymax = self.bounds
+        px, py = self.periodic
+        return (xmin - r * px, xmax + r * px, ymin - r * py, ymax + r * py)
+
     def rebin(self) -> NeighbourList:
-        """Sort particles by cell and rebuild the neighbour lists (and resize scratch arrays)."""
+        """Wrap, sort by cell, rebuild periodic images and the neighbour lists."""
         pt, num = self.particles, self.numerics
         radius = num.support_m * (1.0 + num.skin)
-        pt.take(sort_by_cell(pt.x, pt.y, self.bounds, radius))
-        if len(self.work.p) != len(pt):
-            self.work = Workspace.allocate(len(pt))
-        self.neighbours = build_neighbour_list(pt.x, pt.y, self.bounds, num.support_m, num.skin)
+        xmin, xmax, ymin, ymax = self.bounds
+        if self.periodic[0]:
+            wrap(pt.x, xmin, xmax)
+        if self.periodic[1]:
+            wrap(pt.y, ymin, ymax)
+        pt.take(sort_by_cell(pt.x, pt.y, self._cell_bounds(), radius))
+        self.n_owned = len(pt)
+        if any(self.periodic):
+            self.origin, self.shift_x, self.shift_y = image_sources(
+                pt.x, pt.y, self.bounds, self.periodic, radius
+            )
+            full = ParticleSet(
+                **{
+                    f.name: np.concatenate([getattr(pt, f.name), getattr(pt, f.name)[self.origin]])
+                    for f in fields(ParticleSet)
+                }
+            )
+            refresh_positions(full.x, full.y, self.origin, self.shift_x, self.shift_y, self.n_owned)
+            self.full = full
+            self.particles = ParticleSet(
+                **{f.name: getattr(full, f.name)[: self.n_owned] for f in fields(ParticleSet)}
+            )
+        else:
+            self.full = pt
+        if len(self.work.p) != len(self.full):
+            self.work = Workspace.allocate(len(self.full))
+        self.neighbours = build_neighbour_list(
+            self.full.x, self.full.y, self._cell_bounds(), num.support_m, num.skin, self.n_owned
+        )
         return self.neighbours
+
+    def _refresh(self, *arrays: np.ndarray) -> None:
+        """Copy owned values to the images (no-op without periodic sides)."""
+        for a in arrays:
+            refresh_field(a, self.origin, self.n_owned)
 
     def evaluate(self, first_stage: bool) -> None:
         """Rates at the current state; at the first stage also the frozen diffusion D."""
-        pt, wk, nl, num, phy = (
-            self.particles,
-            self.work,
-            self.neighbours,
-            self.numerics,
-            self.physics,
-        )
+        pt, wk, nl, num, phy = self.full, self.work, self.neighbours, self.numerics, self.physics
+        n = self.n_owned
         h, c0 = num.h_m, num.c0_m_s
         gx, gy = phy.gravity_m_s2
         mode = phy.diffusion_code
+        images = len(self.origin) > 0
         update_pressure_and_volume(
-            pt.rho, pt.rho0, pt.mass, pt.kind, c0, num.eos_gamma, wk.p, pt.vol
+            pt.rho, pt.rho0, pt.mass, pt.kind, c0, num.eos_gamma, wk.p, pt.vol, n
         )
+        if images:
+            refresh_positions(pt.x, pt.y, self.origin, self.shift_x, self.shift_y, n)
+            self._refresh(pt.u, pt.v, pt.rho, pt.vol, wk.p)
         update_ghosts(
             pt.x,
             pt.y,
@@ -194,10 +244,15 @@ class RK4Integrator:
             wk.uvy,
             wk.grad_x,
             wk.grad_y,
+            n,
         )
+        if images:
+            self._refresh(wk.p, wk.uvx, wk.uvy, wk.grad_x, wk.grad_y)
         diffuse = first_stage and mode != 0 and num.delta > 0.0
         if diffuse:
-            diffused_field_array(pt.rho, pt.rho0, wk.p, pt.kind, c0, mode, wk.field)
+            diffused_field_array(pt.rho, pt.rho0, wk.p, pt.kind, c0, mode, wk.field, n)
+            if images:
+                self._refresh(wk.field)
             if is_corrected(mode):
                 diffusion_gradient(
                     pt.x,
@@ -212,7 +267,10 @@ class RK4Integrator:
                     mode,
                     wk.grad_x,
                     wk.grad_y,
+                    n,
                 )
+                if images:
+                    self._refresh(wk.grad_x, wk.grad_y)
         fluid_rates(
             pt.x,
             pt.y,
@@ -244,26 +302,30 @@ class RK4Integrator:
             wk.ax,
             wk.ay,
             wk.drho,
+            n,
         )
 
     def stable_dt(self) -> tuple[float, str]:
         """Time step of Eqs. 33-35 from the rates of the last evaluation (Y^n after stage 1)."""
-        pt, wk = self.particles, self.work
+        pt, wk, n = self.particles, self.work, self.n_owned
         fluid = pt.kind == KIND_FLUID
         if not np.any(fluid):
             return time_step(self.numerics, 0.0, 0.0)
         nu_max = float(np.max(pt.eta[fluid] / pt.rho[fluid]))
-        acc_max = float(np.sqrt(np.max(wk.ax[fluid] ** 2 + wk.ay[fluid] ** 2)))
+        acc_max = float(np.sqrt(np.max(wk.ax[:n][fluid] ** 2 + wk.ay[:n][fluid] ** 2)))
         return time_step(self.numerics, nu_max, acc_max)
 
     def step(self, dt_cap: float) -> tuple[float, str]:
         """One RK4 step with ``dt = min(stable dt, dt_cap)``; returns (dt, limiter)."""
-        pt, wk = self.particles, self.work
-        np.copyto(wk.x0, pt.x)
-        np.copyto(wk.y0, pt.y)
-        np.copyto(wk.u0, pt.u)
-        np.copyto(wk.v0, pt.v)
-        np.copyto(wk.r0, pt.rho)
+        pt, wk, n = self.full, self.work, self.n_owned
+        for dst, src in (
+            (wk.x0, pt.x),
+            (wk.y0, pt.y),
+            (wk.u0, pt.u),
+            (wk.v0, pt.v),
+            (wk.r0, pt.rho),
+        ):
+            dst[:n] = src[:n]
         self.evaluate(first_stage=True)
         dt, limiter = self.stable_dt()
         if dt_cap < dt:
@@ -295,5 +357,6 @@ class RK4Integrator:
                 wk.ku,
                 wk.kv,
                 wk.kr,
+                n,
             )
         return dt, limiter

@@ -70,7 +70,7 @@ def cell_index(
 
 @njit(inline="always", cache=True)
 def _row_range(cell_start: np.ndarray, cell: int, ncx: int, ncy: int, drow: int) -> tuple[int, int]:
-    """Index range of the cells (cx-1 .. cx+1) in row ``cy + drow`` (contiguous once sorted)."""
+    """Slot range of the cells (cx-1 .. cx+1) in row ``cy + drow`` (contiguous in cell order)."""
     cy = cell // ncx + drow
     if cy < 0 or cy >= ncy:
         return 0, 0
@@ -79,46 +79,36 @@ def _row_range(cell_start: np.ndarray, cell: int, ncx: int, ncy: int, drow: int)
 
 
 @njit(parallel=True, cache=True)
-def _count(
+def _scan(
     x: np.ndarray,
     y: np.ndarray,
+    n_owned: int,
     cell: np.ndarray,
-    cell_start: np.ndarray,
-    ncx: int,
-    ncy: int,
-    r2max: float,
-    counts: np.ndarray,
-) -> None:
-    for i in prange(x.shape[0]):
-        c = 0
-        for drow in range(-1, 2):
-            lo, hi = _row_range(cell_start, cell[i], ncx, ncy, drow)
-            for j in range(lo, hi):
-                if j != i and (x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2 < r2max:
-                    c += 1
-        counts[i] = c
-
-
-@njit(parallel=True, cache=True)
-def _fill(
-    x: np.ndarray,
-    y: np.ndarray,
-    cell: np.ndarray,
+    order: np.ndarray,
     cell_start: np.ndarray,
     ncx: int,
     ncy: int,
     r2max: float,
     start: np.ndarray,
     index: np.ndarray,
+    fill: bool,
 ) -> None:
-    for i in prange(x.shape[0]):
+    """Count (``fill`` False, into ``start[i+1]``) or write the candidates of each owned i."""
+    for i in prange(n_owned):
         k = start[i]
+        c = 0
         for drow in range(-1, 2):
             lo, hi = _row_range(cell_start, cell[i], ncx, ncy, drow)
-            for j in range(lo, hi):
+            for slot in range(lo, hi):
+                j = order[slot]
                 if j != i and (x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2 < r2max:
-                    index[k] = j
-                    k += 1
+                    if fill:
+                        index[k] = j
+                        k += 1
+                    else:
+                        c += 1
+        if not fill:
+            start[i + 1] = c
 
 
 def sort_by_cell(
@@ -135,20 +125,26 @@ def build_neighbour_list(
     bounds: tuple[float, float, float, float],
     support: float,
     skin: float,
+    n_owned: int | None = None,
 ) -> NeighbourList:
-    """Neighbour list of already cell-sorted positions within ``support (1 + skin)``."""
+    """Lists of the first ``n_owned`` particles (default all) within ``support (1 + skin)``.
+
+    Every particle, including periodic images appended after the owned ones, is a candidate.
+    The owned particles should be cell-sorted (:func:`sort_by_cell`) for memory locality; the
+    cell traversal itself goes through a sort permutation, so correctness does not depend on it.
+    """
+    n_owned = len(x) if n_owned is None else n_owned
     radius = support * (1.0 + skin)
     x0, y0, ncx, ncy = cell_layout(bounds, radius)
     cell = cell_index(x, y, x0, y0, radius, ncx, ncy)
-    if len(cell) > 1 and np.any(np.diff(cell) < 0):
-        raise ValueError("build_neighbour_list needs particles sorted by cell (sort_by_cell)")
+    order = np.argsort(cell, kind="stable")
     counts_cell = np.bincount(cell, minlength=ncx * ncy)
     cell_start = np.zeros(ncx * ncy + 1, dtype=np.int64)
     np.cumsum(counts_cell, out=cell_start[1:])
-    counts = np.zeros(len(x), dtype=np.int64)
-    _count(x, y, cell, cell_start, ncx, ncy, radius * radius, counts)
-    start = np.zeros(len(x) + 1, dtype=np.int64)
-    np.cumsum(counts, out=start[1:])
+    start = np.zeros(n_owned + 1, dtype=np.int64)
+    empty = np.empty(0, dtype=np.int32)
+    _scan(x, y, n_owned, cell, order, cell_start, ncx, ncy, radius**2, start, empty, False)
+    np.cumsum(start, out=start)
     index = np.empty(start[-1], dtype=np.int32)
-    _fill(x, y, cell, cell_start, ncx, ncy, radius * radius, start, index)
-    return NeighbourList(start, index, radius, support, x.copy(), y.copy())
+    _scan(x, y, n_owned, cell, order, cell_start, ncx, ncy, radius**2, start, index, True)
+    return NeighbourList(start, index, radius, support, x[:n_owned].copy(), y[:n_owned].copy())

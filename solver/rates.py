@@ -49,6 +49,7 @@ def fluid_rates(
     ax: np.ndarray,
     ay: np.ndarray,
     drho: np.ndarray,
+    n_owned: int,
 ) -> None:
     """Accelerations (Eq. 17) and density rates (Eq. 6).
 
@@ -61,7 +62,7 @@ def fluid_rates(
     diffuse = refresh_diffusion and mode != NONE and delta > 0.0
     corrected = is_corrected(mode)
     dcoef = delta * h * c0
-    for i in prange(x.shape[0]):
+    for i in prange(n_owned):
         if kind[i] != KIND_FLUID:
             continue
         ui = u[i]

@@ -31,7 +31,8 @@ class Scene:
     """Particles plus the physics switches, numerics, walls and bounds that govern them.
 
     ``bounds = (xmin, xmax, ymin, ymax)``: a fluid particle leaving them is deactivated and
-    counted (SPEC §2.6). ``walls`` are used to detect particles passing through a wall.
+    counted (SPEC §2.6), except across a side that ``periodic`` (x, y) makes periodic with the
+    bounds as period. ``walls`` are used to detect particles passing through a wall.
     """
 
     particles: ParticleSet
@@ -41,6 +42,7 @@ class Scene:
     bounds: tuple[float, float, float, float]
     phases: list[Phase]
     name: str = "scene"
+    periodic: tuple[bool, bool] = (False, False)
 
 
 @dataclass(frozen=True)
@@ -202,7 +204,7 @@ def simulate(
         penetrated: set[int] = set()
     pt0 = scene.particles
     num, phy = scene.numerics, scene.physics
-    integ = RK4Integrator(pt0, phy, num, scene.bounds)
+    integ = RK4Integrator(pt0, phy, num, scene.bounds, scene.periodic)
     seg = segment_table(scene.walls)
     times = _sample_times(observers, t_end)
     cursor = {id(o): 0 for o in observers}
@@ -245,7 +247,13 @@ def simulate(
             rebin = integ.neighbours.is_stale(pt.x, pt.y)
             fluid = pt.kind == KIND_FLUID
             xmin, xmax, ymin, ymax = scene.bounds
-            outside = fluid & ((pt.x < xmin) | (pt.x > xmax) | (pt.y < ymin) | (pt.y > ymax))
+            # periodic sides wrap at the next rebinning instead of deactivating
+            outside = np.zeros_like(fluid)
+            if not scene.periodic[0]:
+                outside |= (pt.x < xmin) | (pt.x > xmax)
+            if not scene.periodic[1]:
+                outside |= (pt.y < ymin) | (pt.y > ymax)
+            outside &= fluid
             if outside.any():
                 n_out = int(outside.sum())
                 summary.n_deactivated += n_out

@@ -55,6 +55,7 @@ def update_ghosts(
     uvy: np.ndarray,
     grad_x: np.ndarray,
     grad_y: np.ndarray,
+    n_owned: int,
 ) -> None:
     """Ghost pressure (Eq. 36), viscous velocity and hydrostatic delta-rho gradient.
 
@@ -62,7 +63,7 @@ def update_ghosts(
     which the incremental diffusion uses for ghost neighbours.
     """
     s2 = 4.0 * h * h
-    for s in prange(x.shape[0]):
+    for s in prange(n_owned):
         if kind[s] != KIND_GHOST:
             continue
         sw = 0.0

@@ -1,0 +1,234 @@
+"""Channel flows periodic in x between flat walls (SPEC §6.2, §6.3): verification cases.
+
+* ``poiseuille``: body-force start-up between no-slip walls, against the exact series; with
+  ``eta_upper``/``rho_upper`` different from the lower layer it is the two-layer start-up with
+  a viscosity and density contrast, against a scikit-fem P2 / Crank-Nicolson reference (whose
+  own grid convergence is reported), which tends to the analytic two-layer steady profile.
+* ``couette``: the upper wall moves at U from t = 0, against the exact series.
+
+The reference is evaluated at every particle's own position (no interpolation), so the error
+norms measure the solver's velocity, not a sampling of it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from cases.analytic import couette_startup, poiseuille_startup, two_layer_poiseuille_steady
+from cases.case import Case, CaseError, CaseOutput, Tier
+from cases.fem1d import observed_order, two_layer_poiseuille_transient
+from cases.metrics import error_norms
+from cases.probes import Snapshots
+from solver.config import Numerics, Phase, Physics
+from solver.geometry import Wall, build_ghosts, lattice_points
+from solver.particles import KIND_GHOST, make_particles
+from solver.simulation import Observer, RunSummary, Scene
+
+PROFILE_TIMES = (0.05, 0.1, 0.2, 0.5)
+
+
+class ChannelFlow(Case):
+    """Shared set-up: a periodic strip of height ``L`` with no-slip ghost walls."""
+
+    kind = "verification"
+    tiers = {
+        "smoke": Tier(0.01, 0.2, "L/10, to 0.2 s: seconds"),
+        "standard": Tier(0.005, 0.5, "L/20, to 0.5 s (near steady)"),
+        "paper": Tier(0.0025, 0.5, "L/40"),
+    }
+    convergence_metrics = ("u_l2_rel_max", "u_linf_rel_max")
+
+    def default_parameters(self) -> dict[str, Any]:
+        return {
+            "dx": 0.005,
+            "t_end": 0.5,
+            "L": 0.1,
+            "length_x": 0.1,
+            "rho_lower": 1000.0,
+            "eta_lower": 10.0,
+            "rho_upper": 1000.0,
+            "eta_upper": 10.0,
+            "interface": 0.05,
+            "body_force": 0.8,
+            "wall_speed": 0.0,
+            "c0": 2.0,
+            "cfl": 1.25,
+            "delta": 0.1,
+            "density_diffusion": "incremental_same_phase",
+        }
+
+    def check(self, params: Mapping[str, Any]) -> None:
+        dx = params["dx"]
+        if params["L"] / dx < 8.0:
+            raise CaseError(
+                f"dx = {dx} m is too coarse for the channel: L = {params['L']} m "
+                "holds fewer than 8 particles across (two kernel supports)"
+            )
+        if params["length_x"] / dx < 9.0:
+            raise CaseError(
+                f"length_x = {params['length_x']} m must hold at least 9 particles "
+                "(periodic images need more than two list radii)"
+            )
+        if abs(round(params["length_x"] / dx) * dx - params["length_x"]) > 1e-9:
+            raise CaseError("length_x must be a multiple of dx so that the lattice is periodic")
+
+    def build(self, params: Mapping[str, Any]) -> Scene:
+        dx, L, lx = params["dx"], params["L"], params["length_x"]
+        walls = [Wall(np.array([[0.0, 0.0], [lx, 0.0]])), Wall(np.array([[lx, L], [0.0, L]]))]
+        ghosts = build_ghosts(walls, dx)
+        pts = lattice_points(np.array([[0, 0], [lx, 0], [lx, L], [0, L]]), dx, walls)
+        phase = (pts[:, 1] >= params["interface"]).astype(int)
+        rho0 = np.array([params["rho_lower"], params["rho_upper"]])
+        eta = np.array([params["eta_lower"], params["eta_upper"]])
+        pt = make_particles(pts, phase, rho0, eta, dx, ghosts.positions, ghosts.normals)
+        pt.uw[(pt.kind == KIND_GHOST) & (pt.y > L)] = params["wall_speed"]
+        physics = Physics(
+            density_diffusion=params["density_diffusion"],
+            viscous_wall="no_slip",
+            gravity_m_s2=(params["body_force"], 0.0),
+        )
+        numerics = Numerics(dx_m=dx, c0_m_s=params["c0"], cfl=params["cfl"], delta=params["delta"])
+        margin = 6.0 * dx
+        return Scene(
+            pt,
+            physics,
+            numerics,
+            walls,
+            (0.0, lx, -margin, L + margin),
+            [Phase("lower", rho0[0], eta[0]), Phase("upper", rho0[1], eta[1])],
+            name=self.name,
+            periodic=(True, False),
+        )
+
+    def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
+        times = [t for t in PROFILE_TIMES if t <= params["t_end"] + 1e-12]
+        return [Snapshots(np.union1d(times, [params["t_end"]]))]
+
+    def reference(
+        self, params: Mapping[str, Any], times: np.ndarray
+    ) -> tuple[Callable[[np.ndarray, int], np.ndarray], dict[str, Any]]:
+        """``u_ref(y, k)`` at ``times[k]`` and a description of the reference."""
+        raise NotImplementedError
+
+    def velocity_scale(self, params: Mapping[str, Any]) -> float:
+        """Normalisation of the velocity errors (the largest steady velocity)."""
+        raise NotImplementedError
+
+    def evaluate(
+        self,
+        params: Mapping[str, Any],
+        scene: Scene,
+        observers: list[Observer],
+        summary: RunSummary,
+    ) -> CaseOutput:
+        (snaps,) = observers
+        times = np.array(sorted(snaps.frames))
+        metrics: dict[str, float] = {}
+        tables = {}
+        reference: dict[str, Any] = {}
+        rows = []
+        scale = self.velocity_scale(params)
+        if len(times):
+            u_ref_at, reference = self.reference(params, times)
+        for k, t in enumerate(times):
+            f = snaps.frames[t]
+            y, u = f["y_m"].to_numpy(), f["u_m_s"].to_numpy()
+            u_ref = u_ref_at(y, k)
+            norms = error_norms(u, u_ref)
+            tag = f"t{t:g}"
+            metrics[f"u_l1_rel_{tag}"] = norms.l1 / scale
+            metrics[f"u_l2_rel_{tag}"] = norms.l2 / scale
+            metrics[f"u_linf_rel_{tag}"] = norms.linf / scale
+            metrics[f"v_linf_rel_{tag}"] = float(np.max(np.abs(f["v_m_s"]))) / scale
+            rows.append(f.assign(t_s=t, u_exact_m_s=u_ref).sort_values("y_m"))
+        if rows:
+            tables["profiles"] = pd.concat(rows, ignore_index=True)
+            for norm in ("l1", "l2", "linf"):
+                metrics[f"u_{norm}_rel_max"] = max(metrics[f"u_{norm}_rel_t{t:g}"] for t in times)
+        metrics["n_wall_penetrations"] = float(summary.n_penetrated)
+        return CaseOutput(metrics=metrics, tables=tables, reference=reference)
+
+
+class Poiseuille(ChannelFlow):
+    name = "poiseuille"
+    title = "Body-force Poiseuille start-up, one or two layers (SPEC §6.2)"
+    variants = {"two-layer": {"rho_upper": 2000.0, "eta_upper": 2.5}}
+    validation_matrix = ({}, {"rho_upper": 2000.0, "eta_upper": 2.5})
+
+    def _two_layer(self, params: Mapping[str, Any]) -> bool:
+        return (params["rho_upper"], params["eta_upper"]) != (
+            params["rho_lower"],
+            params["eta_lower"],
+        )
+
+    def velocity_scale(self, params: Mapping[str, Any]) -> float:
+        y = np.linspace(0.0, params["L"], 401)
+        return float(np.max(self._steady(params, y)))
+
+    def _steady(self, params: Mapping[str, Any], y: np.ndarray) -> np.ndarray:
+        return two_layer_poiseuille_steady(
+            y,
+            a=params["interface"],
+            L=params["L"],
+            rho1=params["rho_lower"],
+            mu1=params["eta_lower"],
+            rho2=params["rho_upper"],
+            mu2=params["eta_upper"],
+            F=params["body_force"],
+        )
+
+    def reference(
+        self, params: Mapping[str, Any], times: np.ndarray
+    ) -> tuple[Callable[[np.ndarray, int], np.ndarray], dict[str, Any]]:
+        L, F = params["L"], params["body_force"]
+        if not self._two_layer(params):
+            nu = params["eta_lower"] / params["rho_lower"]
+            return (
+                lambda y, k: poiseuille_startup(y, times[k], L=L, nu=nu, F=F),
+                {"kind": "exact series (SPEC §6.2)"},
+            )
+        kw = {
+            "a": params["interface"],
+            "L": L,
+            "rho1": params["rho_lower"],
+            "mu1": params["eta_lower"],
+            "rho2": params["rho_upper"],
+            "mu2": params["eta_upper"],
+            "F": F,
+        }
+        fe = two_layer_poiseuille_transient(times=times, n_elements=64, **kw)
+        study = observed_order(
+            two_layer_poiseuille_transient, times=times[-1:], n_elements=16, dt=1e-3, **kw
+        )
+        return (
+            lambda y, k: fe(np.clip(y, 0.0, L))[k],
+            {
+                "kind": "scikit-fem P2 / Crank-Nicolson, 64 elements (SPEC §6.2)",
+                "fe_observed_order": study.order,
+                "fe_error_estimate_m_s": study.error_estimate,
+            },
+        )
+
+
+class Couette(ChannelFlow):
+    name = "couette"
+    title = "Couette start-up with a moving no-slip wall (SPEC §6.3)"
+
+    def default_parameters(self) -> dict[str, Any]:
+        return {**super().default_parameters(), "body_force": 0.0, "wall_speed": 0.1}
+
+    def velocity_scale(self, params: Mapping[str, Any]) -> float:
+        return abs(params["wall_speed"])
+
+    def reference(
+        self, params: Mapping[str, Any], times: np.ndarray
+    ) -> tuple[Callable[[np.ndarray, int], np.ndarray], dict[str, Any]]:
+        nu, L, U = params["eta_lower"] / params["rho_lower"], params["L"], params["wall_speed"]
+        return (
+            lambda y, k: couette_startup(y, times[k], L=L, nu=nu, U=U),
+            {"kind": "exact series (SPEC §6.3)"},
+        )

@@ -1,0 +1,118 @@
+"""Convergence studies: a case at several resolutions (h/dx fixed), observed orders and cost.
+
+``landslide-vv converge CASE --dx D1 D2 D3`` runs each resolution through the harness (cached
+by input hash), fits the observed order of every convergence metric of the case (least squares
+on log error against log dx, and pairwise orders), and records error, order, wall time,
+particle count and steps in ``converge.json`` beside the runs.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from cases.case import Case, CaseError
+from cases.harness import run_case, variant_tag, write_json_atomic
+from cases.metrics import observed_order
+
+
+def converge(
+    case: Case,
+    dxs: Sequence[float],
+    *,
+    tier: str,
+    runs_dir: Path,
+    sets: Mapping[str, str] | None = None,
+    variant: str | None = None,
+    force: bool = False,
+    progress: bool = True,
+) -> dict[str, Any]:
+    """Run ``case`` at each dx and return (and write) the study."""
+    if len(dxs) < 2:
+        raise CaseError("a convergence study needs at least two resolutions (--dx D1 D2 ...)")
+    dxs = sorted({float(d) for d in dxs}, reverse=True)
+    metrics = tuple(getattr(case, "convergence_metrics", ()))
+    if not metrics:
+        raise CaseError(f"case {case.name!r} declares no convergence metrics")
+    base = case.resolve(tier, variant=variant, sets=sets)
+    study_dir = (
+        Path(runs_dir)
+        / case.name
+        / f"converge-{tier}"
+        / (variant_tag(case, base, tier) if (sets or variant) else "default")
+    )
+    runs = []
+    for dx in dxs:
+        params = case.resolve(tier, dx=dx, variant=variant, sets=sets)
+        res = run_case(
+            case, params, study_dir / f"dx={dx:g}", tier=tier, force=force, progress=progress
+        )
+        runs.append(res)
+    orders: dict[str, Any] = {}
+    for name in metrics:
+        errs = [r["metrics"].get(name) for r in runs]
+        usable = [
+            (d, e)
+            for d, e in zip(dxs, errs, strict=True)
+            if e is not None and math.isfinite(e) and e > 0
+        ]
+        if len(usable) >= 2:
+            est = observed_order([d for d, _ in usable], [e for _, e in usable])
+            orders[name] = {"order": est.order, "pairwise": list(est.pairwise)}
+        else:
+            orders[name] = {
+                "order": None,
+                "pairwise": [],
+                "note": "fewer than two finite positive errors",
+            }
+    study = {
+        "case": case.name,
+        "tier": tier,
+        "variant": variant_tag(case, base, tier),
+        "h_over_dx": 2.0,
+        "resolutions": [
+            {
+                "dx": r["dx"],
+                "n_particles": r["n_particles"],
+                "n_steps": r["n_steps"],
+                "wall_s": r["wall_s"],
+                "particle_steps": r["particle_steps"],
+                "status": r["status"],
+                "errors": {m: r["metrics"].get(m) for m in metrics},
+                "reference": r.get("reference", {}),
+            }
+            for r in runs
+        ],
+        "orders": orders,
+    }
+    write_json_atomic(study_dir / "converge.json", study)
+    return study
+
+
+def format_study(study: Mapping[str, Any]) -> str:
+    """Terminal table: one row per resolution, then the observed orders."""
+    metrics = list(study["orders"])
+    head = f"{'dx':>9} {'particles':>9} {'steps':>7} {'wall s':>8} " + " ".join(
+        f"{m:>16}" for m in metrics
+    )
+    lines = [f"{study['case']} [{study['tier']}] {study['variant']}", head]
+    for r in study["resolutions"]:
+        errs = " ".join(
+            f"{(r['errors'][m] if r['errors'][m] is not None else math.nan):16.4e}" for m in metrics
+        )
+        lines.append(
+            f"{r['dx']:9.4g} {r['n_particles']:9d} {r['n_steps']:7d} {r['wall_s']:8.1f} {errs}"
+        )
+    for m, o in study["orders"].items():
+        order = "n/a" if o["order"] is None else f"{o['order']:.2f}"
+        pair = ", ".join(f"{p:.2f}" for p in o["pairwise"])
+        lines.append(f"observed order of {m}: {order} (pairwise {pair})")
+    ref = study["resolutions"][0]["reference"] if study["resolutions"] else {}
+    if "fe_observed_order" in ref:
+        lines.append(
+            f"FE reference: own observed order {ref['fe_observed_order']:.2f}, "
+            f"error estimate {ref.get('fe_error_estimate_m_s', math.nan):.2e} m/s"
+        )
+    return "\n".join(lines)
