@@ -1,0 +1,36 @@
+"""Poiseuille and Couette start-up against their exact and FE references (SPEC §6.2-6.3)."""
+
+import pytest
+
+from cases.harness import run_case
+from cases.registry import get_case
+
+
+def run(tmp_path, name, tier="smoke", **sets):
+    case = get_case(name)
+    params = case.resolve(tier, sets={k: str(v) for k, v in sets.items()})
+    return run_case(case, params, tmp_path / f"{name}-{params['dx']}", tier=tier,
+                    progress=False)
+
+
+@pytest.mark.parametrize("name", ["poiseuille", "couette"])
+def test_error_is_small_and_falls_under_refinement(tmp_path, name):
+    # Measured: L2 errors of 2.5 % (Poiseuille) and 1.1 % (Couette) at L/10, 1.5 % and 0.6 %
+    # at L/20 (observed order about 1, the first-order wall treatment of the no-slip ghosts).
+    # Bounds: 5 % at L/10, and a fall by at least 1.3x on halving dx.
+    coarse = run(tmp_path, name)
+    fine = run(tmp_path, name, dx=0.005)
+    assert coarse["status"] == "ok" and fine["status"] == "ok"
+    assert coarse["metrics"]["u_l2_rel_max"] < 0.05
+    assert fine["metrics"]["u_l2_rel_max"] < coarse["metrics"]["u_l2_rel_max"] / 1.3
+    # The flow stays parallel. Rows sliding past each other leave a small lattice noise
+    # (measured |v| = 4e-5 and 5e-5 of the velocity scale); a defect at the periodic seam
+    # would show at the percent level.
+    assert coarse["metrics"]["v_linf_rel_t0.2"] < 1e-3
+
+
+def test_two_layer_poiseuille_against_the_fe_reference(tmp_path):
+    res = run(tmp_path, "poiseuille", rho_upper=2000.0, eta_upper=2.5)
+    assert res["reference"]["fe_observed_order"] == pytest.approx(3.0, abs=0.3)
+    # measured 2.0 % at L/10 (interface and walls carry the error); bound 5 %
+    assert res["metrics"]["u_l2_rel_max"] < 0.05
