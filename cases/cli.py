@@ -98,6 +98,12 @@ def cmd_validate(args: argparse.Namespace) -> int:
                 f"({result['wall_s']:.1f} s)",
                 flush=True,
             )
+        dxs = getattr(case, "convergence_dx", {}).get(args.tier)
+        if dxs:
+            study = converge(
+                case, dxs, tier=args.tier, runs_dir=runs, force=args.force, progress=not args.quiet
+            )
+            print(format_study(study), flush=True)
     if not args.no_report:
         from reports.build import build_site
 

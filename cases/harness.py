@@ -91,6 +91,7 @@ def write_json_atomic(path: Path, payload: Mapping[str, Any]) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
     with os.fdopen(fd, "w") as fh:
         json.dump(_jsonable(payload), fh, indent=2, sort_keys=False)
+    os.chmod(tmp, 0o644)
     os.replace(tmp, path)
 
 
@@ -98,6 +99,7 @@ def _write_csv_atomic(path: Path, frame: Any) -> None:
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".csv")
     os.close(fd)
     frame.to_csv(tmp, index=False, float_format="%.10g")
+    os.chmod(tmp, 0o644)
     os.replace(tmp, path)
 
 

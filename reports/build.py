@@ -11,10 +11,14 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from reports.figures import stratified_column
+from reports.figures import channel_flows, convergence, stratified_column
 from reports.figures.common import table
 
-FIGURE_SECTIONS = {"stratified-column": stratified_column.section}
+FIGURE_SECTIONS = {
+    "stratified-column": stratified_column.section,
+    "poiseuille": channel_flows.section,
+    "couette": channel_flows.section,
+}
 TIER_ORDER = ("smoke", "standard", "paper", "long")
 
 STYLE = """
@@ -75,6 +79,8 @@ def build_site(runs_dir: Path, site_dir: Path) -> Path:
             body.append(f"<h3>tier {html.escape(tier)}</h3>")
             fn = FIGURE_SECTIONS.get(case)
             body.append(fn(tiers[tier]) if fn else table(_summary_rows(tiers[tier])))
+    body.append("<h2>Convergence and cost</h2>")
+    body.append(convergence.section(runs_dir))
     page = (
         f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>landslide-vv report"
         f"</title><style>{STYLE}</style></head><body>{''.join(body)}</body></html>"
@@ -84,5 +90,6 @@ def build_site(runs_dir: Path, site_dir: Path) -> Path:
     fd, tmp = tempfile.mkstemp(dir=site_dir, suffix=".html")
     with os.fdopen(fd, "w") as fh:
         fh.write(page)
+    os.chmod(tmp, 0o644)
     os.replace(tmp, index)
     return index

@@ -41,6 +41,12 @@ class ChannelFlow(Case):
         "paper": Tier(0.0025, 0.5, "L/40"),
     }
     convergence_metrics = ("u_l2_rel_max", "u_linf_rel_max")
+    # resolutions of the convergence study that `validate` runs at each tier (L = 0.1 m)
+    convergence_dx = {
+        "smoke": (0.0125, 0.01),
+        "standard": (0.01, 0.005, 0.0025),
+        "paper": (0.01, 0.005, 0.0025, 0.00125),
+    }
 
     def default_parameters(self) -> dict[str, Any]:
         return {

@@ -96,7 +96,8 @@ def _fig_profiles(runs: list[dict[str, Any]], start: str) -> str:
     )
     for ax, run in zip(axes[0], runs, strict=False):
         parts = load_table(run, "particles_final")
-        ax.set_title(_form(run), fontsize=8)
+        when = f"t = {parts['t_s'].iloc[0]:g} s" if parts is not None and "t_s" in parts else ""
+        ax.set_title(f"{_form(run)} {when}", fontsize=8)
         if parts is None:
             ax.text(0.5, 0.5, "no final state\n(run stopped)", ha="center", transform=ax.transAxes)
             continue

@@ -1,0 +1,80 @@
+"""Convergence studies: error against dx (observed order) and error against cost (wall time)."""
+
+from __future__ import annotations
+
+import html
+import json
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+
+from reports.figures.common import svg, table
+
+
+def load_studies(runs_dir: Path) -> list[dict[str, Any]]:
+    """Every ``converge.json`` below ``runs_dir``."""
+    return [json.loads(p.read_text()) for p in sorted(Path(runs_dir).rglob("converge.json"))]
+
+
+def _figure(study: dict[str, Any]) -> str:
+    res = study["resolutions"]
+    fig, (a1, a2) = plt.subplots(1, 2, figsize=(10, 3.6))
+    for k, (name, order) in enumerate(study["orders"].items()):
+        pts = [
+            (r["dx"], r["errors"][name], r["wall_s"])
+            for r in res
+            if r["errors"].get(name) not in (None, 0)
+        ]
+        if not pts:
+            continue
+        dx, err, wall = zip(*pts, strict=True)
+        lab = f"{name} (order {order['order']:.2f})" if order["order"] is not None else name
+        a1.loglog(dx, err, "o-", color=f"C{k}", label=lab)
+        a2.loglog(wall, err, "o-", color=f"C{k}", label=name)
+    a1.set_xlabel("dx [m]")
+    a1.set_ylabel("error")
+    a1.legend(fontsize=7)
+    a1.set_title("error against resolution", fontsize=9)
+    a2.set_xlabel("wall time [s]")
+    a2.set_title("error against cost", fontsize=9)
+    fig.suptitle(f"{study['case']} [{study['tier']}] {study['variant']}", fontsize=9)
+    return svg(fig)
+
+
+def section(runs_dir: Path) -> str:
+    """All convergence studies: figures and a table of errors, orders and cost."""
+    studies = load_studies(runs_dir)
+    if not studies:
+        return ("<p><em>No convergence study recorded yet "
+                "(landslide-vv converge CASE --dx ...).</em></p>")
+    parts = []
+    for st in studies:
+        parts.append(
+            f"<h3>{html.escape(st['case'])} [{html.escape(st['tier'])}] "
+            f"{html.escape(st['variant'])}</h3>"
+        )
+        parts.append(_figure(st))
+        rows = [
+            {
+                "dx": r["dx"],
+                "particles": r["n_particles"],
+                "steps": r["n_steps"],
+                "wall s": r["wall_s"],
+                **{k: (v if v is not None else float("nan")) for k, v in r["errors"].items()},
+            }
+            for r in st["resolutions"]
+        ]
+        parts.append(table(rows))
+        parts.append(
+            "<p>"
+            + "; ".join(
+                f"{html.escape(k)}: order {o['order']:.2f} (pairwise "
+                f"{', '.join(f'{p:.2f}' for p in o['pairwise'])})"
+                if o["order"] is not None
+                else f"{html.escape(k)}: no order"
+                for k, o in st["orders"].items()
+            )
+            + "</p>"
+        )
+    return "\n".join(parts)
