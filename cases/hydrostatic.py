@@ -188,3 +188,17 @@ class TankHydrostatics:
         return np.asarray(
             self._rho(self.pressure(points), np.asarray(phase_rho0, dtype=float)), dtype=float
         )
+
+
+def move_to_levels(
+    points: np.ndarray, mass_below: np.ndarray, state: TankHydrostatics
+) -> np.ndarray:
+    """Points moved along g to the levels of ``state`` with ``mass_below`` (kg/m) beneath them.
+
+    The hydrostatic start of SPEC §4.3/§5.1/§6.1: the same particles and masses, each put at the
+    level of the exact (compressed) state where the mass below equals its lattice mass coordinate.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    z, m = state.mass_table()
+    zeta_new = np.interp(np.asarray(mass_below, dtype=float), m, z)
+    return pts + np.outer(zeta_new - state.height(pts), state.up)

@@ -5,8 +5,11 @@ from __future__ import annotations
 from cases.case import Case, CaseError
 from cases.catalogue.channel_flows import Couette, Poiseuille
 from cases.catalogue.stratified_column import StratifiedColumn
+from cases.catalogue.taylor_green import TaylorGreen
 
-CATALOGUE: dict[str, Case] = {c.name: c for c in (StratifiedColumn(), Poiseuille(), Couette())}
+CATALOGUE: dict[str, Case] = {
+    c.name: c for c in (StratifiedColumn(), Poiseuille(), Couette(), TaylorGreen())
+}
 
 
 def get_case(name: str) -> Case:

@@ -1,0 +1,306 @@
+"""Water at rest in a basin beside a 35 or 45 degree slope (SPEC §6.1, §2.1-2.2).
+
+One water layer (1000 kg/m^3, 1e-3 Pa s) of depth d fills a basin whose left side is a straight
+slope meeting a flat floor at the toe, closed on the right by a vertical end wall. Slope, floor
+and end wall are one ghost polyline, so the case tests the slope ghost construction (§2.1) and
+the ghost pressure of paper Eq. 36 on a slanted wall (§2.2). The reference is the exact
+hydrostatic state of the weakly-compressible model itself (linear EOS, the particle set's mass,
+the basin cross-section), sampled at the probes with the probes' own Shepard weights; the
+incompressible ``p = rho g (d - y)`` is reported beside it.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from cases.case import Case, CaseError, CaseOutput, Tier
+from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
+from cases.metrics import error_norms, relative_error_stats
+from cases.probes import PressureProbes, Snapshots
+from solver.config import Numerics, Phase, Physics
+from solver.geometry import Wall, build_ghosts, lattice_points, signed_distance
+from solver.particles import make_particles
+from solver.simulation import Observer, RunSummary, Scene
+
+PROBES = ("Pmid", "Pslope", "Ptoe", "Pcorner")
+# Depth and floor must each hold this many kernel supports (4 dx): a mid-depth probe then sees
+# neither the floor nor the surface, and a probe 1.5 h off a wall (reaching 3.5 h) stays below
+# the surface.
+MIN_SUPPORTS = 2.5
+
+
+def lattice_mass_below(zeta: np.ndarray, mass: np.ndarray) -> np.ndarray:
+    """Mass coordinate of lattice particles: the mass on lower levels plus half their own level's.
+
+    Counting the particle set itself (not the basin area) keeps the coordinate consistent with
+    the set's total mass where the lattice does not fill the basin exactly (the staircase along
+    the slope leaves about dx/2 of it empty), so the top row lands just below the exact surface.
+    """
+    levels, row = np.unique(np.asarray(zeta, dtype=float), return_inverse=True)
+    row_mass = np.bincount(row, weights=np.asarray(mass, dtype=float), minlength=len(levels))
+    return (np.cumsum(row_mass) - 0.5 * row_mass)[row]
+
+
+class SlopeBasin(Case):
+    name = "slope-basin"
+    kind = "verification"
+    title = "Water at rest in a basin beside a slope (SPEC §6.1: slope ghosts, Eq. 36)"
+    tiers = {
+        "smoke": Tier(0.02, 2.0, "coarse (10 rows), 2 s: seconds"),
+        "standard": Tier(0.01, 3.0, "20 rows over the depth, 3 s"),
+        "paper": Tier(0.005, 3.0, "40 rows over the depth, 3 s"),
+    }
+    variants = {"slope-35": {"slope_deg": 35.0}, "slope-45": {"slope_deg": 45.0}}
+    validation_matrix = (
+        {"slope_deg": 35.0, "initial_state": "hydrostatic"},
+        {"slope_deg": 45.0, "initial_state": "hydrostatic"},
+    )
+
+    def default_parameters(self) -> dict[str, Any]:
+        return {
+            "dx": 0.01,
+            "t_end": 3.0,
+            "c0": 20.0,
+            "cfl": 1.25,
+            "eos_gamma": 1.0,
+            "delta": 0.1,
+            "density_diffusion": "incremental",
+            "initial_state": "hydrostatic",
+            "viscous_wall": "free_slip",
+            "rho0": 1000.0,
+            "eta": 1e-3,
+            "depth": 0.2,
+            "floor_length": 0.4,
+            "slope_deg": 45.0,
+            "freeboard": 0.1,
+            "gravity": 9.81,
+            "output_dt": 0.01,
+            "snapshot_dt": 0.5,
+            "metric_window_start": 1.0,
+            "max_density_deviation": 0.1,
+            "on_wall_penetration": "warn",
+        }
+
+    def check(self, params: Mapping[str, Any]) -> None:
+        dx = params["dx"]
+        for key in ("depth", "floor_length"):
+            supports = params[key] / (4.0 * dx)
+            if supports < MIN_SUPPORTS - 1e-9:
+                raise CaseError(
+                    f"dx = {dx} m is too coarse for the slope basin: {key} = {params[key]} m "
+                    f"holds {supports:.2f} kernel supports (4 dx), at least {MIN_SUPPORTS} are "
+                    f"needed (dx <= {params[key] / (4.0 * MIN_SUPPORTS):.4g} m)"
+                )
+        if params["initial_state"] not in ("rest", "hydrostatic"):
+            raise CaseError(
+                f"initial_state must be 'rest' or 'hydrostatic', got {params['initial_state']!r}"
+            )
+        # The exact reference integrates chord widths of a convex cross-section; a slope
+        # between 0 and 90 degrees keeps the basin (slope, floor, end wall, top) convex.
+        if not 0.0 < params["slope_deg"] < 90.0:
+            raise CaseError(f"slope_deg must lie in (0, 90) degrees, got {params['slope_deg']}")
+        if params["freeboard"] < 4.0 * dx:
+            raise CaseError(
+                f"freeboard = {params['freeboard']} m must be at least a kernel support "
+                f"(4 dx = {4.0 * dx} m) so that the walls' ghosts reach above the surface"
+            )
+        for key in ("rho0", "c0", "gravity"):
+            if not params[key] > 0.0:
+                raise CaseError(f"{key} must be > 0, got {params[key]}")
+
+    # Geometry and references -------------------------------------------------------------------
+    @staticmethod
+    def tank(params: Mapping[str, Any]) -> np.ndarray:
+        """Slope top, toe (origin), floor end, end-wall top: the wall polyline (fluid on its
+        left) and, closed by the top edge, the convex cross-section of the reference."""
+        top = params["depth"] + params["freeboard"]
+        run = top / math.tan(math.radians(params["slope_deg"]))
+        length = params["floor_length"]
+        return np.array([[-run, top], [0.0, 0.0], [length, 0.0], [length, top]])
+
+    @staticmethod
+    def numerics(params: Mapping[str, Any]) -> Numerics:
+        return Numerics(
+            dx_m=params["dx"],
+            c0_m_s=params["c0"],
+            cfl=params["cfl"],
+            eos_gamma=params["eos_gamma"],
+            delta=params["delta"],
+            max_density_deviation=params["max_density_deviation"],
+            on_wall_penetration=params["on_wall_penetration"],
+        )
+
+    def hydrostatics(
+        self, params: Mapping[str, Any], mass_kg_m: float, compressible: bool = True
+    ) -> TankHydrostatics:
+        """Exact equilibrium of ``mass_kg_m`` of water in the basin."""
+        return TankHydrostatics(
+            self.tank(params),
+            [Layer(params["rho0"], mass_kg_m)],
+            (0.0, -params["gravity"]),
+            params["c0"] if compressible else math.inf,
+            params["eos_gamma"],
+        )
+
+    def incompressible_pressure(self, params: Mapping[str, Any], xy: np.ndarray) -> np.ndarray:
+        """``rho g (d - y)``, the textbook value reported beside the reference."""
+        return params["rho0"] * params["gravity"] * (params["depth"] - np.asarray(xy)[:, 1])
+
+    def probe_points(self, params: Mapping[str, Any]) -> dict[str, tuple[float, float]]:
+        """Mid-depth above the floor centre; mid-depth 1.5 h off the slope; 1.5 h off both the
+        slope and the floor at the toe (on the bisector); 1.5 h off the end wall and the floor.
+
+        1.5 h puts ghosts inside the support of the particles the probe weights, so the probes
+        read the wall's Eq. 36 pressure through the fluid; they move with h between tiers.
+        """
+        d, length = params["depth"], params["floor_length"]
+        a = math.radians(params["slope_deg"])
+        off = 1.5 * self.numerics(params).h_m
+        half = 0.5 * (math.pi - a)  # half the fluid angle at the toe
+        bisector = np.array([1.0 - math.cos(a), math.sin(a)])
+        toe = bisector / np.linalg.norm(bisector) * off / math.sin(half)
+        return {
+            "Pmid": (0.5 * length, 0.5 * d),
+            "Pslope": (-0.5 * d / math.tan(a) + off / math.sin(a), 0.5 * d),
+            "Ptoe": (float(toe[0]), float(toe[1])),
+            "Pcorner": (length - off, off),
+        }
+
+    def build(self, params: Mapping[str, Any]) -> Scene:
+        dx, rho0, eta = params["dx"], params["rho0"], params["eta"]
+        tank = self.tank(params)
+        walls = [Wall(tank)]
+        ghosts = build_ghosts(walls, dx)
+        pts = lattice_points(tank, dx, walls)
+        pts = pts[pts[:, 1] < params["depth"]]
+        rho_init = None
+        if params["initial_state"] == "hydrostatic":
+            # Same particles and masses (rho0 dx^2), each moved down to the exact state's level
+            # with its lattice mass coordinate below it, at the density of its exact pressure.
+            mass = np.full(len(pts), rho0 * dx * dx)
+            exact = self.hydrostatics(params, float(mass.sum()))
+            pts = move_to_levels(pts, lattice_mass_below(exact.height(pts), mass), exact)
+            rho_init = exact.density(pts, np.full(len(pts), rho0))
+        particles = make_particles(
+            pts,
+            np.zeros(len(pts), dtype=int),
+            np.array([rho0]),
+            np.array([eta]),
+            dx,
+            ghosts.positions,
+            ghosts.normals,
+            rho_init=rho_init,
+        )
+        physics = Physics(
+            density_diffusion=params["density_diffusion"],
+            viscous_wall=params["viscous_wall"],
+            gravity_m_s2=(0.0, -params["gravity"]),
+        )
+        lo, hi = tank.min(axis=0) - 6.0 * dx, tank.max(axis=0) + 6.0 * dx
+        return Scene(
+            particles,
+            physics,
+            self.numerics(params),
+            walls,
+            (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])),
+            [Phase("water", rho0, eta)],
+            name=self.name,
+        )
+
+    def _exact_for_scene(self, params: Mapping[str, Any], scene: Scene) -> TankHydrostatics:
+        pt = scene.particles
+        return self.hydrostatics(params, float(pt.mass[pt.kind == 0].sum()))
+
+    def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
+        exact = self._exact_for_scene(params, scene)
+        n = int(round(params["t_end"] / params["output_dt"]))
+        times = np.linspace(0.0, n * params["output_dt"], n + 1)
+        # Periodic snapshots keep a recent particle state even for a run its checks stop.
+        n_snap = int(np.floor(params["t_end"] / params["snapshot_dt"]))
+        snap_times = np.union1d(np.arange(n_snap + 1) * params["snapshot_dt"], [params["t_end"]])
+        return [
+            PressureProbes(self.probe_points(params), times, exact.pressure),
+            Snapshots(snap_times),
+        ]
+
+    def evaluate(
+        self,
+        params: Mapping[str, Any],
+        scene: Scene,
+        observers: list[Observer],
+        summary: RunSummary,
+    ) -> CaseOutput:
+        probes, snaps = observers
+        exact = self._exact_for_scene(params, scene)
+        frame = probes.frame()
+        t = frame["t_s"].to_numpy()
+        window = (params["metric_window_start"], params["t_end"])
+        in_window = (t >= window[0]) & (t <= window[1])
+        metrics: dict[str, float] = {}
+        for name in PROBES:
+            if not in_window.any():
+                break
+            p = frame[f"p_{name}_pa"].to_numpy()
+            ref = frame[f"p_ref_{name}_pa"].to_numpy()
+            stats = relative_error_stats(t, p, ref, window)
+            metrics[f"p_relerr_mean_{name}"] = stats.mean
+            metrics[f"p_relerr_max_{name}"] = stats.max
+            metrics[f"p_mean_{name}_pa"] = float(np.mean(p[in_window]))
+            metrics[f"p_ref_mean_{name}_pa"] = float(np.mean(ref[in_window]))
+        tables = {"probes": frame}
+        last = snaps.last()
+        if last is not None and len(snaps.frames) > 1:
+            xy = last[["x_m", "y_m"]].to_numpy()
+            p_exact = exact.pressure(xy)
+            last = last.assign(t_s=max(snaps.frames), p_exact_pa=p_exact)
+            tables["particles_final"] = last
+            # Area-weighted norms (volumes m / rho), so they do not depend on the particle count.
+            vol = params["rho0"] * params["dx"] ** 2 / last["rho_kg_m3"].to_numpy()
+            norms = error_norms(last["p_pa"].to_numpy(), p_exact, vol)
+            for norm in ("l1", "l2", "linf"):
+                metrics[f"particle_p_{norm}_pa_final"] = getattr(norms, norm)
+                metrics[f"particle_p_{norm}_rel_final"] = getattr(norms, f"{norm}_rel")
+            # Particles whose support reaches the slope ghosts: where Eq. 36 acts on the slant.
+            slope = Wall(self.tank(params)[:2])
+            near = signed_distance(xy, [slope]) < 2.0 * scene.numerics.h_m
+            if near.any():
+                near_norms = error_norms(last["p_pa"].to_numpy()[near], p_exact[near], vol[near])
+                metrics["particle_p_linf_rel_near_slope_final"] = near_norms.linf_rel
+            metrics["max_speed_m_s"] = float(np.max(np.hypot(last["u_m_s"], last["v_m_s"])))
+        if summary.history:
+            h0, h1 = summary.history[0], summary.history[-1]
+            metrics["mass_rel_change"] = (h1["mass_kg_m"] - h0["mass_kg_m"]) / h0["mass_kg_m"]
+            metrics["max_density_deviation"] = max(
+                hh["max_density_deviation"] for hh in summary.history
+            )
+            tables["diagnostics"] = pd.DataFrame(summary.history)
+        metrics["n_wall_penetrations"] = float(summary.n_penetrated)
+        metrics["n_deactivated"] = float(summary.n_deactivated)
+        metrics["min_wall_distance_dx"] = summary.min_wall_distance / params["dx"]
+        pts = self.probe_points(params)
+        probe_xy = np.array(list(pts.values()))
+        a = math.radians(params["slope_deg"])
+        basin_area = params["depth"] * (params["floor_length"] + 0.5 * params["depth"] / math.tan(a))
+        reference: dict[str, Any] = {
+            "kind": "exact weakly-compressible hydrostatic state (linear EOS, the particle set's "
+            "mass, basin cross-section), Shepard-sampled like the probes",
+            "probe_points_m": pts,
+            "surface_level_m": exact.surface_level,
+            "incompressible_surface_level_m": params["depth"],
+            "particle_area_over_basin_area": exact.layers[0].mass_kg_m
+            / (params["rho0"] * basin_area),
+            "consistent_pa": dict(zip(PROBES, exact.pressure(probe_xy).tolist(), strict=True)),
+            "incompressible_pa": dict(
+                zip(PROBES, self.incompressible_pressure(params, probe_xy).tolist(), strict=True)
+            ),
+        }
+        if len(frame):
+            reference["consistent_sampled_t0_pa"] = {
+                k: float(frame[f"p_ref_{k}_pa"].iloc[0]) for k in PROBES
+            }
+        return CaseOutput(metrics=metrics, tables=tables, reference=reference)

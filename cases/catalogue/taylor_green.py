@@ -1,0 +1,148 @@
+"""Taylor-Green vortex in a doubly periodic square (SPEC §6.4): a verification case.
+
+Tests the viscous operator and the particle disorder that a decaying vortex produces: without
+particle shifting (not yet in the solver) the lattice clumps along the stagnation lines where
+the pressure is lowest, and the error grows sharply after the first ~0.2 s; that is reported,
+not hidden. The
+reference is the exact incompressible solution; the weakly-compressible start sets the density
+from the exact pressure through the EOS. Velocities are compared at each particle's own
+position, kinetic energy against ``exp(2bt)``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from cases.analytic import taylor_green, taylor_green_kinetic_energy_ratio
+from cases.case import Case, CaseError, CaseOutput, Tier
+from cases.metrics import error_norms
+from cases.probes import Snapshots
+from solver.config import Numerics, Phase, Physics
+from solver.geometry import lattice_points
+from solver.particles import make_particles
+from solver.simulation import Observer, RunSummary, Scene
+
+
+class TaylorGreen(Case):
+    name = "taylor-green"
+    kind = "verification"
+    title = "Taylor-Green vortex, Re = 100, doubly periodic (SPEC §6.4)"
+    tiers = {
+        "smoke": Tier(1.0 / 25, 0.5, "25 x 25 particles, to 0.5 s"),
+        "standard": Tier(1.0 / 50, 1.0, "50 x 50, to 1 s (kinetic energy falls to 21 %)"),
+        "paper": Tier(1.0 / 100, 1.0, "100 x 100"),
+    }
+    convergence_metrics = ("u_l2_rel_max", "ke_relerr_max")
+    convergence_dx = {"standard": (1.0 / 25, 1.0 / 50, 1.0 / 100)}
+
+    def default_parameters(self) -> dict[str, Any]:
+        return {
+            "dx": 1.0 / 50,
+            "t_end": 1.0,
+            "L": 1.0,
+            "U": 1.0,
+            "nu": 0.01,
+            "rho0": 1.0,
+            "c0": 10.0,
+            "cfl": 1.25,
+            "delta": 0.1,
+            "density_diffusion": "incremental_same_phase",
+            "output_dt": 0.1,
+        }
+
+    def check(self, params: Mapping[str, Any]) -> None:
+        n = params["L"] / params["dx"]
+        if n < 10:
+            raise CaseError(
+                f"dx = {params['dx']} m is too coarse: the box holds {n:.1f} "
+                "particles per side, at least 10 are needed"
+            )
+        if abs(round(n) - n) > 1e-9:
+            raise CaseError("L must be a multiple of dx so that the lattice is periodic")
+
+    def build(self, params: Mapping[str, Any]) -> Scene:
+        dx, L = params["dx"], params["L"]
+        pts = lattice_points(np.array([[0, 0], [L, 0], [L, L], [0, L]]), dx)
+        u, v, p = taylor_green(
+            pts[:, 0], pts[:, 1], 0.0, L=L, U=params["U"], nu=params["nu"], rho=params["rho0"]
+        )
+        rho = params["rho0"] + p / params["c0"] ** 2
+        eta = params["nu"] * params["rho0"]
+        pt = make_particles(
+            pts,
+            np.zeros(len(pts), int),
+            np.array([params["rho0"]]),
+            np.array([eta]),
+            dx,
+            np.zeros((0, 2)),
+            np.zeros((0, 2)),
+            rho_init=rho,
+        )
+        pt.u[:], pt.v[:] = u, v
+        physics = Physics(density_diffusion=params["density_diffusion"], gravity_m_s2=(0.0, 0.0))
+        numerics = Numerics(dx_m=dx, c0_m_s=params["c0"], cfl=params["cfl"], delta=params["delta"])
+        return Scene(
+            pt,
+            physics,
+            numerics,
+            [],
+            (0.0, L, 0.0, L),
+            [Phase("fluid", params["rho0"], eta)],
+            name=self.name,
+            periodic=(True, True),
+        )
+
+    def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
+        n = int(round(params["t_end"] / params["output_dt"]))
+        return [Snapshots(np.linspace(0.0, n * params["output_dt"], n + 1))]
+
+    def evaluate(
+        self,
+        params: Mapping[str, Any],
+        scene: Scene,
+        observers: list[Observer],
+        summary: RunSummary,
+    ) -> CaseOutput:
+        (snaps,) = observers
+        metrics: dict[str, float] = {}
+        rows = []
+        ke0 = None
+        kw = {"L": params["L"], "U": params["U"], "nu": params["nu"], "rho": params["rho0"]}
+        for t in sorted(snaps.frames):
+            f = snaps.frames[t]
+            x, y = f["x_m"].to_numpy(), f["y_m"].to_numpy()
+            u, v = f["u_m_s"].to_numpy(), f["v_m_s"].to_numpy()
+            ue, ve, _ = taylor_green(x, y, t, **kw)
+            err = error_norms(np.hypot(u - ue, v - ve), np.zeros_like(u))
+            ke = float(np.sum(u * u + v * v))
+            ke0 = ke if ke0 is None else ke0
+            ke_ratio = ke / ke0
+            ke_exact = float(taylor_green_kinetic_energy_ratio(t, L=params["L"], nu=params["nu"]))
+            scale = params["U"] * np.exp(-8 * np.pi**2 * params["nu"] * t / params["L"] ** 2)
+            rows.append(
+                {
+                    "t_s": t,
+                    "u_l2_rel": err.l2 / scale,
+                    "u_linf_rel": err.linf / scale,
+                    "ke_ratio": ke_ratio,
+                    "ke_ratio_exact": ke_exact,
+                }
+            )
+        frame = pd.DataFrame(rows)
+        if len(frame) > 1:
+            later = frame[frame["t_s"] > 0]
+            metrics["u_l2_rel_max"] = float(later["u_l2_rel"].max())
+            metrics["u_linf_rel_max"] = float(later["u_linf_rel"].max())
+            metrics["ke_relerr_max"] = float(
+                np.max(np.abs(later["ke_ratio"] / later["ke_ratio_exact"] - 1.0))
+            )
+            metrics["u_l2_rel_final"] = float(frame["u_l2_rel"].iloc[-1])
+        return CaseOutput(
+            metrics=metrics,
+            tables={"decay": frame},
+            reference={"kind": "exact Taylor-Green solution (SPEC §6.4)"},
+        )
