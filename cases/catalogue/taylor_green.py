@@ -132,6 +132,9 @@ class TaylorGreen(Case):
                     "ke_ratio_exact": ke_exact,
                 }
             )
+            if t > 0:
+                metrics[f"u_l2_rel_t{t:g}"] = err.l2 / scale
+                metrics[f"ke_relerr_t{t:g}"] = abs(ke_ratio / ke_exact - 1.0)
         frame = pd.DataFrame(rows)
         if len(frame) > 1:
             later = frame[frame["t_s"] > 0]
