@@ -191,14 +191,18 @@ class TankHydrostatics:
 
 
 def move_to_levels(
-    points: np.ndarray, mass_below: np.ndarray, state: TankHydrostatics
+    points: np.ndarray, lattice: TankHydrostatics, exact: TankHydrostatics
 ) -> np.ndarray:
-    """Points moved along g to the levels of ``state`` with ``mass_below`` (kg/m) beneath them.
+    """Points moved along g from the levels of ``lattice`` to those of ``exact`` (SPEC §5.1).
 
-    The hydrostatic start of SPEC §4.3/§5.1/§6.1: the same particles and masses, each put at the
-    level of the exact (compressed) state where the mass below equals its lattice mass coordinate.
+    The hydrostatic start: the same particles and masses, each moved to the level of the exact
+    (compressed) state where the mass below equals its mass coordinate in ``lattice`` (usually the
+    incompressible state that placed the lattice). Both states must hold the same total mass, or
+    the particles beyond the smaller one's surface all land on it.
     """
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    z, m = state.mass_table()
-    zeta_new = np.interp(np.asarray(mass_below, dtype=float), m, z)
-    return pts + np.outer(zeta_new - state.height(pts), state.up)
+    zeta = lattice.height(pts)
+    z_lat, m_lat = lattice.mass_table()
+    z_c, m_c = exact.mass_table()
+    zeta_new = np.interp(np.interp(zeta, z_lat, m_lat), m_c, z_c)
+    return pts + np.outer(zeta_new - zeta, exact.up)

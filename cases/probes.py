@@ -12,7 +12,7 @@ from collections.abc import Callable, Mapping
 import numpy as np
 import pandas as pd
 
-from solver.interpolation import apply_weights, shepard_weights
+from solver.interpolation import apply_weights, shepard_weights, surface_height
 from solver.simulation import ParticleView
 
 ExactField = Callable[[np.ndarray], np.ndarray]
@@ -79,3 +79,39 @@ class Snapshots:
 
     def last(self) -> pd.DataFrame | None:
         return self.frames[max(self.frames)] if self.frames else None
+
+
+class WaveGauges:
+    """Free-surface elevation ``eta = y(sum W V = 1/2) - still_level`` at gauge positions.
+
+    One implementation for every case with a water surface (SPEC §5.0): the kernel sum over
+    the particles of the chosen phases, sampled on the gauge's vertical line.
+    """
+
+    def __init__(self, gauges: Mapping[str, float], times: np.ndarray, still_level: float,
+                 search: tuple[float, float], resolution: float,
+                 phases: tuple[int, ...] | None = None) -> None:
+        self.names = list(gauges)
+        self.x = np.array([gauges[k] for k in self.names], dtype=float)
+        self.times = np.asarray(times, dtype=float)
+        self.still_level = still_level
+        self.search = search
+        self.resolution = resolution
+        self.phases = phases
+        self.t: list[float] = []
+        self.eta: list[list[float]] = []
+
+    def __call__(self, view: ParticleView) -> None:
+        sel = np.ones(len(view.x), bool) if self.phases is None else np.isin(view.phase,
+                                                                               self.phases)
+        x, y, vol = view.x[sel], view.y[sel], view.vol[sel]
+        self.t.append(view.t)
+        self.eta.append([surface_height(xg, x, y, vol, view.h, *self.search, self.resolution)
+                         - self.still_level for xg in self.x])
+
+    def frame(self) -> pd.DataFrame:
+        """Columns ``t_s`` and ``eta_<gauge>_m``."""
+        eta = np.array(self.eta, dtype=float).reshape(len(self.t), len(self.names))
+        data = {"t_s": np.array(self.t)}
+        data.update({f"eta_{n}_m": eta[:, k] for k, n in enumerate(self.names)})
+        return pd.DataFrame(data)

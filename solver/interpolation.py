@@ -40,3 +40,24 @@ def shepard_weights(
 def apply_weights(weights: list[tuple[np.ndarray, np.ndarray]], field: np.ndarray) -> np.ndarray:
     """Interpolated values of ``field`` at the points the weights were built for."""
     return np.array([float(np.dot(wv, field[idx])) if len(idx) else np.nan for idx, wv in weights])
+
+
+def surface_height(x_gauge: float, x: np.ndarray, y: np.ndarray, vol: np.ndarray, h: float,
+                   y_lo: float, y_hi: float, resolution: float) -> float:
+    """Highest y on the vertical line ``x = x_gauge`` where the kernel sum ``sum W V`` is 1/2.
+
+    ``sum_j W(|(x, y) - r_j|) V_j`` is about 1 inside a fluid and 1/2 on its free surface
+    (SPEC §5.0); it is sampled every ``resolution`` between ``y_lo`` and ``y_hi`` and the last
+    downward crossing of 1/2 is located by linear interpolation. NaN when there is none.
+    """
+    near = np.flatnonzero(np.abs(x - x_gauge) < 2.0 * h)
+    ys = np.arange(y_lo, y_hi + 0.5 * resolution, resolution)
+    if len(near) == 0:
+        return float("nan")
+    r = np.hypot(x[near][None, :] - x_gauge, y[near][None, :] - ys[:, None])
+    c = (w_array(r, h) * vol[near][None, :]).sum(axis=1)
+    above = np.flatnonzero((c[:-1] >= 0.5) & (c[1:] < 0.5))
+    if len(above) == 0:
+        return float("nan")
+    k = above[-1]
+    return float(ys[k] + (c[k] - 0.5) / (c[k] - c[k + 1]) * resolution)

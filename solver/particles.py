@@ -69,16 +69,19 @@ def make_particles(
     ghost_xy: np.ndarray,
     ghost_normals: np.ndarray,
     rho_init: np.ndarray | None = None,
+    mass_from_initial_density: bool = False,
 ) -> ParticleSet:
     """Fluid particles of volume dx^2 (mass rho0 dx^2, SPEC §1.2) followed by fixed ghosts.
 
-    ``rho_init`` lets a hydrostatic start set the density while the mass stays ``rho0 dx^2``.
+    ``rho_init`` sets the starting density. The mass stays ``rho0 dx^2`` (the column's
+    hydrostatic start, which moves particles instead) unless ``mass_from_initial_density``, the
+    landslide cases' ``m = rho(0) dx^2`` of SPEC §4.3, which keeps every volume at dx^2.
     """
     nf, ng = len(fluid_xy), len(ghost_xy)
     phase = np.asarray(fluid_phase, dtype=np.int32)
     rho0 = np.asarray(rho0_of_phase, dtype=float)[phase]
     rho = rho0.copy() if rho_init is None else np.asarray(rho_init, dtype=float)
-    mass = rho0 * dx * dx
+    mass = (rho if mass_from_initial_density else rho0) * dx * dx
 
     def cat(a: np.ndarray, b: np.ndarray) -> np.ndarray:
         return np.ascontiguousarray(np.concatenate([a, b]))

@@ -34,18 +34,6 @@ PROBES = ("Pmid", "Pslope", "Ptoe", "Pcorner")
 MIN_SUPPORTS = 2.5
 
 
-def lattice_mass_below(zeta: np.ndarray, mass: np.ndarray) -> np.ndarray:
-    """Mass coordinate of lattice particles: the mass on lower levels plus half their own level's.
-
-    Counting the particle set itself (not the basin area) keeps the coordinate consistent with
-    the set's total mass where the lattice does not fill the basin exactly (the staircase along
-    the slope leaves about dx/2 of it empty), so the top row lands just below the exact surface.
-    """
-    levels, row = np.unique(np.asarray(zeta, dtype=float), return_inverse=True)
-    row_mass = np.bincount(row, weights=np.asarray(mass, dtype=float), minlength=len(levels))
-    return (np.cumsum(row_mass) - 0.5 * row_mass)[row]
-
-
 class SlopeBasin(Case):
     name = "slope-basin"
     kind = "verification"
@@ -124,6 +112,12 @@ class SlopeBasin(Case):
         return np.array([[-run, top], [0.0, 0.0], [length, 0.0], [length, top]])
 
     @staticmethod
+    def water_area(params: Mapping[str, Any]) -> float:
+        """Cross-section below the nominal surface ``y = d`` (m^2): floor strip plus the wedge."""
+        d = params["depth"]
+        return d * (params["floor_length"] + 0.5 * d / math.tan(math.radians(params["slope_deg"])))
+
+    @staticmethod
     def numerics(params: Mapping[str, Any]) -> Numerics:
         return Numerics(
             dx_m=params["dx"],
@@ -181,10 +175,13 @@ class SlopeBasin(Case):
         rho_init = None
         if params["initial_state"] == "hydrostatic":
             # Same particles and masses (rho0 dx^2), each moved down to the exact state's level
-            # with its lattice mass coordinate below it, at the density of its exact pressure.
-            mass = np.full(len(pts), rho0 * dx * dx)
-            exact = self.hydrostatics(params, float(mass.sum()))
-            pts = move_to_levels(pts, lattice_mass_below(exact.height(pts), mass), exact)
+            # with its lattice mass below it (SPEC §5.1), at the density of its exact pressure.
+            # Both states hold the particle set's mass, not rho0 x basin area: the staircase
+            # along the slope leaves 1-3 % of the basin empty, and unequal masses would pile
+            # the top rows onto the exact surface.
+            mass = len(pts) * rho0 * dx * dx
+            exact = self.hydrostatics(params, mass)
+            pts = move_to_levels(pts, self.hydrostatics(params, mass, compressible=False), exact)
             rho_init = exact.density(pts, np.full(len(pts), rho0))
         particles = make_particles(
             pts,
@@ -284,8 +281,6 @@ class SlopeBasin(Case):
         metrics["min_wall_distance_dx"] = summary.min_wall_distance / params["dx"]
         pts = self.probe_points(params)
         probe_xy = np.array(list(pts.values()))
-        a = math.radians(params["slope_deg"])
-        basin_area = params["depth"] * (params["floor_length"] + 0.5 * params["depth"] / math.tan(a))
         reference: dict[str, Any] = {
             "kind": "exact weakly-compressible hydrostatic state (linear EOS, the particle set's "
             "mass, basin cross-section), Shepard-sampled like the probes",
@@ -293,7 +288,7 @@ class SlopeBasin(Case):
             "surface_level_m": exact.surface_level,
             "incompressible_surface_level_m": params["depth"],
             "particle_area_over_basin_area": exact.layers[0].mass_kg_m
-            / (params["rho0"] * basin_area),
+            / (params["rho0"] * self.water_area(params)),
             "consistent_pa": dict(zip(PROBES, exact.pressure(probe_xy).tolist(), strict=True)),
             "incompressible_pa": dict(
                 zip(PROBES, self.incompressible_pressure(params, probe_xy).tolist(), strict=True)

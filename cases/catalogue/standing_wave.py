@@ -1,0 +1,191 @@
+"""Small-amplitude standing wave in a closed tank (SPEC §6.9): a verification case.
+
+Mode n of a tank of length L and depth d, started at its largest displacement
+``eta = a cos(k x)`` with the linear-theory pressure and zero velocity. The measured angular
+frequency is compared with ``omega^2 = g k tanh(k d)`` and the measured amplitude decay rate
+is reported beside the viscous rate ``2 nu k^2`` (free-slip walls; the numerical damping of
+the density diffusion is expected to dominate it). Gauges use the shared free-surface
+detection of :class:`cases.probes.WaveGauges`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from cases.analytic import standing_wave_frequency, standing_wave_viscous_decay_rate
+from cases.case import Case, CaseError, CaseOutput, Tier
+from cases.probes import WaveGauges
+from solver.config import Numerics, Phase, Physics
+from solver.geometry import Wall, build_ghosts, lattice_points
+from solver.particles import make_particles
+from solver.simulation import Observer, RunSummary, Scene
+
+
+def zero_crossing_frequency(t: np.ndarray, s: np.ndarray) -> float:
+    """Angular frequency from the mean spacing of the sign changes of ``s`` (linear interp.)."""
+    ok = np.isfinite(s)
+    t, s = t[ok], s[ok]
+    k = np.flatnonzero(np.sign(s[:-1]) * np.sign(s[1:]) < 0)
+    if len(k) < 3:
+        return math.nan
+    tc = t[k] - s[k] * (t[k + 1] - t[k]) / (s[k + 1] - s[k])
+    return math.pi / float(np.mean(np.diff(tc)))
+
+
+def peak_decay_rate(t: np.ndarray, s: np.ndarray, omega: float) -> tuple[float, float]:
+    """Exponential decay rate of the half-period extrema of |s| and last/first amplitude."""
+    if not math.isfinite(omega):
+        return math.nan, math.nan
+    half = math.pi / omega
+    peaks = []
+    for k in range(int(t[-1] / half) + 1):
+        sel = (t >= k * half - 0.25 * half) & (t < k * half + 0.25 * half) & np.isfinite(s)
+        if sel.any():
+            i = np.flatnonzero(sel)[np.argmax(np.abs(s[sel]))]
+            peaks.append((t[i], abs(s[i])))
+    if len(peaks) < 3:
+        return math.nan, math.nan
+    tp, ap = np.array(peaks).T
+    rate = -np.polyfit(tp, np.log(ap), 1)[0]
+    return float(rate), float(ap[-1] / ap[0])
+
+
+class StandingWave(Case):
+    name = "standing-wave"
+    kind = "verification"
+    title = "Small-amplitude standing wave: dispersion and decay (SPEC §6.9)"
+    tiers = {
+        "smoke": Tier(0.02, 2.5, "dx = 0.02 m, two periods"),
+        "standard": Tier(0.01, 4.0, "dx = 0.01 m, three periods"),
+        "paper": Tier(0.005, 4.0, "dx = 0.005 m"),
+    }
+    convergence_metrics = ("omega_relerr",)
+    convergence_dx = {"standard": (0.02, 0.01, 0.005)}
+
+    def default_parameters(self) -> dict[str, Any]:
+        return {
+            "dx": 0.01,
+            "t_end": 4.0,
+            "length": 1.0,
+            "depth": 0.5,
+            "amplitude": 0.01,
+            "mode": 1,
+            "rho0": 1000.0,
+            "eta": 1e-3,
+            "c0": 22.0,
+            "cfl": 1.25,
+            "delta": 0.1,
+            "density_diffusion": "incremental",
+            "gravity": 9.81,
+            "output_dt": 0.01,
+        }
+
+    def check(self, params: Mapping[str, Any]) -> None:
+        if params["depth"] / params["dx"] < 10:
+            raise CaseError(
+                f"dx = {params['dx']} m is too coarse for depth {params['depth']} m "
+                "(fewer than 10 particles deep)"
+            )
+        if params["amplitude"] < 2 * params["dx"] / 20:
+            raise CaseError("amplitude is below the gauge's resolution (dx/20 per side)")
+
+    def _k(self, params: Mapping[str, Any]) -> float:
+        return params["mode"] * math.pi / params["length"]
+
+    def build(self, params: Mapping[str, Any]) -> Scene:
+        dx, L, d, a, g = (params[k] for k in ("dx", "length", "depth", "amplitude", "gravity"))
+        k = self._k(params)
+        top = d + 0.2 * d
+        walls = [Wall(np.array([[0.0, top], [0.0, 0.0], [L, 0.0], [L, top]]))]
+        ghosts = build_ghosts(walls, dx)
+        # Still-water lattice stretched column by column to the displaced surface: a surface
+        # displacement below dx cannot be drawn by whole rows, a stretch can.
+        pts = lattice_points(np.array([[0, 0], [L, 0], [L, d], [0, d]]), dx, walls)
+        stretch = 1.0 + a * np.cos(k * pts[:, 0]) / d
+        pts[:, 1] *= stretch
+        yp = pts[:, 1] - d
+        # linear standing wave at its largest displacement: zero velocity, this pressure
+        p = (
+            params["rho0"]
+            * g
+            * (a * np.cos(k * pts[:, 0]) * np.cosh(k * (yp + d)) / np.cosh(k * d) - yp)
+        )
+        rho = params["rho0"] + p / params["c0"] ** 2
+        pt = make_particles(
+            pts,
+            np.zeros(len(pts), int),
+            np.array([params["rho0"]]),
+            np.array([params["eta"]]),
+            dx,
+            ghosts.positions,
+            ghosts.normals,
+            rho_init=rho,
+            mass_from_initial_density=True,
+        )
+        fluid = slice(0, len(pts))
+        pt.mass[fluid] *= stretch
+        pt.vol[fluid] *= stretch
+        physics = Physics(density_diffusion=params["density_diffusion"], gravity_m_s2=(0.0, -g))
+        numerics = Numerics(dx_m=dx, c0_m_s=params["c0"], cfl=params["cfl"], delta=params["delta"])
+        m = 6 * dx
+        return Scene(
+            pt,
+            physics,
+            numerics,
+            walls,
+            (-m, L + m, -m, top + m),
+            [Phase("water", params["rho0"], params["eta"])],
+            name=self.name,
+        )
+
+    def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
+        n = int(round(params["t_end"] / params["output_dt"]))
+        L, d, a = params["length"], params["depth"], params["amplitude"]
+        gauges = {"G_quarter": 0.25 * L, "G_three_quarter": 0.75 * L}
+        return [
+            WaveGauges(
+                gauges,
+                np.linspace(0.0, n * params["output_dt"], n + 1),
+                d,
+                (d - 5 * a - 4 * params["dx"], d + 5 * a + 4 * params["dx"]),
+                params["dx"] / 20,
+            )
+        ]
+
+    def evaluate(
+        self,
+        params: Mapping[str, Any],
+        scene: Scene,
+        observers: list[Observer],
+        summary: RunSummary,
+    ) -> CaseOutput:
+        (gauges,) = observers
+        frame = gauges.frame()
+        k = self._k(params)
+        omega_th = float(standing_wave_frequency(k, params["depth"], params["gravity"]))
+        nu = params["eta"] / params["rho0"]
+        metrics: dict[str, float] = {
+            "omega_theory_rad_s": omega_th,
+            "viscous_decay_rate_per_s": float(standing_wave_viscous_decay_rate(k, nu)),
+        }
+        t = frame["t_s"].to_numpy()
+        sig = frame["eta_G_quarter_m"].to_numpy()
+        omega = zero_crossing_frequency(t, sig)
+        metrics["omega_rad_s"] = omega
+        metrics["omega_relerr"] = abs(omega / omega_th - 1.0)
+        rate, ratio = peak_decay_rate(t, sig, omega)
+        metrics["decay_rate_per_s"] = rate
+        metrics["amplitude_ratio_last_first"] = ratio
+        metrics["eta_initial_m"] = float(sig[0]) if len(sig) else math.nan
+        if summary.history:
+            e = [h["kinetic_j_m"] + h["potential_j_m"] for h in summary.history]
+            metrics["mechanical_energy_change_j_m"] = e[-1] - e[0]
+        return CaseOutput(
+            metrics=metrics,
+            tables={"gauges": frame},
+            reference={"kind": "linear standing-wave theory (SPEC §6.9)", "omega_rad_s": omega_th},
+        )

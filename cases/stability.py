@@ -1,0 +1,536 @@
+"""Stability maps: short runs over grids of extreme settings, each point classified.
+
+``landslide-vv stability CASE [--grid key=v1,v2,... ...]`` runs the cartesian product of a grid
+through :func:`cases.harness.run_case` (cached by input hash, written atomically) into
+``RUNS/<case>/stability-<tier>/<variant tag>/`` and classifies every point as
+
+* ``unstable``: the run's own checks fired (non-finite value, density deviation beyond
+  ``max_density_deviation``, speed beyond ``max_mach c0``, particles through a wall), or
+  the run finished with a warning after particles passed through a wall;
+* ``stable-inaccurate``: the run finished but the case's accuracy metric exceeds its bound
+  (:data:`ACCURACY`);
+* ``stable-accurate``: otherwise.
+
+Each point keeps the time, quantity and likely cause of its first failure and its cost (wall
+seconds, fluid particle-steps). The named grids swept into a folder are recorded in its
+``grids.json`` so the report can redraw each map from the ``result.json`` files alone.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import re
+import sys
+import time
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from cases.case import Case, CaseError
+from cases.harness import DEFAULT_RUNS, _write_csv_atomic, run_case, variant_tag, write_json_atomic
+from cases.registry import get_case
+from solver.config import DIFFUSION_FORMS, ConfigError, Numerics
+from solver.kernels import dw_array
+
+STABLE_ACCURATE = "stable-accurate"
+STABLE_INACCURATE = "stable-inaccurate"
+UNSTABLE = "unstable"
+CLASSES = (STABLE_ACCURATE, STABLE_INACCURATE, UNSTABLE)
+
+MANIFEST = "grids.json"
+STABILITY_PREFIX = "stability-"
+
+# Case -> (metric, bound, what it measures). Stratified column: at the smoke tier (dx = 0.02 m)
+# the paper's settings (cfl 1.25, c0 20 m/s) started from the hydrostatic state leave a mean
+# error at P2 over [2, t_end] s of about 0.3 % (0.33 % with the paper's incremental term, 0.29 %
+# with incremental_same_phase); started from rest, the settle transient alone leaves 2.7-5 %.
+# 3 % is ten times the error of a healthy point yet far below what a broken one shows (15-40 %
+# above the acoustic limit), so the class does not flip on run-to-run noise; it is a coarse-tier
+# bound, to be tightened (about dx^2) for a sweep at the standard tier.
+ACCURACY: dict[str, tuple[str, float, str]] = {
+    "stratified-column": ("p_relerr_mean_P2", 0.03, "mean relative error at P2 over [2, t_end] s"),
+}
+
+# The settings every point of a case's sweep starts from (a grid key overrides them). The
+# hydrostatic start removes the settle transient, so what a point's error measures is the
+# effect of the swept setting.
+DEFAULT_BASE_SETS: dict[str, dict[str, str]] = {
+    "stratified-column": {"initial_state": "hydrostatic"},
+}
+
+_FORMS = [form for form in DIFFUSION_FORMS if form != "none"]
+
+# Named grids per case; a key with one value is a setting of that grid, not an axis of its map.
+# Runs are cached by input hash, so a point shared by several grids runs once. The smoke tier's
+# 4 s are kept (not cut to the 2.5 s the metric window would allow) because the traditional
+# baseline's bottom rows first cross the wall at about 3.4 s. Cost: the number of steps scales
+# as c0 / cfl, so the costly low-cfl, high-c0 corner is left out of the 2-D grid; the 1-D cfl
+# grid reaches down to 0.25 at the paper's c0 and brackets the linear RK4 limit (2.49).
+DEFAULT_GRIDS: dict[str, dict[str, dict[str, list[str]]]] = {
+    "stratified-column": {
+        "cfl": {"cfl": ["0.25", "0.5", "1.0", "1.25", "1.5", "2.0", "2.25", "2.5", "3.0", "4.0"]},
+        "cfl_x_c0": {"cfl": ["1.0", "2.0", "2.5", "3.0"], "c0": ["10", "20", "40", "80"]},
+        "density_ratio_x_diffusion": {
+            "rho_upper": ["1000", "100", "10", "1"],
+            "rho_lower": ["1000"],
+            "density_diffusion": _FORMS,
+        },
+        "diffusion": {"density_diffusion": _FORMS},
+        "delta": {"delta": ["0", "0.05", "0.1", "0.2"]},
+    },
+}
+
+# RK4's stability interval on the imaginary axis: |1 + z + z^2/2 + z^3/6 + z^4/24| <= 1 for
+# z = i y exactly when |y| <= 2 sqrt(2).
+RK4_IMAGINARY_LIMIT = 2.0 * math.sqrt(2.0)
+_H_OVER_DX = Numerics(dx_m=1.0, c0_m_s=1.0).h_over_dx
+
+# The format of solver.diagnostics.SimulationError's message.
+_FAILURE = re.compile(
+    r"^unstable run: (?P<quantity>.+?) = \S+ at particle .*?; likely cause: (?P<cause>.*)$",
+    re.DOTALL,
+)
+
+
+@dataclass
+class StabilityPoint:
+    """One classified point of a stability grid and what it cost."""
+
+    case: str
+    grid: str
+    params: dict[str, str]
+    classification: str
+    error: float
+    bound: float
+    t_fail: float = math.nan
+    quantity: str = ""
+    message: str = ""
+    cause: str = ""
+    wall_s: float = math.nan
+    particle_steps: float = math.nan
+    run_dir: str = ""
+    n_steps: int = 0
+
+    @property
+    def label(self) -> str:
+        """The grid point as ``key=value, ...``."""
+        return ", ".join(f"{k}={v}" for k, v in self.params.items())
+
+
+def accuracy(case_name: str) -> tuple[str, float, str]:
+    """The case's accuracy metric, its bound and a description; CaseError if none."""
+    try:
+        return ACCURACY[case_name]
+    except KeyError:
+        raise CaseError(
+            f"no accuracy metric registered for case {case_name!r} in cases.stability.ACCURACY"
+        ) from None
+
+
+def _number(value: Any) -> float:
+    return math.nan if value is None else float(value)
+
+
+def point_from_result(
+    result: Mapping[str, Any], *, grid: str, params: Mapping[str, str], run_dir: str | Path
+) -> StabilityPoint:
+    """Classify one run from its ``result.json`` content."""
+    metric, bound, _ = accuracy(result["case"])
+    metrics = result["metrics"]
+    error = _number(metrics.get(metric))
+    penetrations = [e for e in result["events"] if e["kind"] == "wall_penetration"]
+    unstable = result["status"] == UNSTABLE or (
+        result["status"] == "warning" and metrics.get("n_wall_penetrations", 0) > 0
+    )
+    point = StabilityPoint(
+        case=result["case"],
+        grid=grid,
+        params=dict(params),
+        classification=STABLE_ACCURATE,
+        error=error,
+        bound=bound,
+        wall_s=float(result["wall_s"]),
+        particle_steps=float(result["particle_steps"]),
+        run_dir=str(run_dir),
+        n_steps=int(result["n_steps"]),
+    )
+    if unstable:
+        point.classification = UNSTABLE
+        if result.get("failure"):
+            point.t_fail = float(result["t_reached"])
+            point.message = result["failure"]
+            stop = _FAILURE.match(point.message)
+            if stop:
+                point.quantity, point.cause = stop["quantity"], stop["cause"]
+        # A wall crossing that the run survived (on_wall_penetration = warn) is the first
+        # failure when it came before the stop.
+        if penetrations and not penetrations[0]["t"] >= point.t_fail:  # also for t_fail NaN
+            point.t_fail = float(penetrations[0]["t"])
+            point.quantity = "wall penetration"
+            point.message = penetrations[0]["message"]
+            point.cause = point.cause or "particles passed through a wall (the run went on)"
+        return point
+    if math.isnan(error):
+        if metric not in metrics:
+            raise CaseError(
+                f"run {run_dir} finished but has no {metric!r}, the accuracy metric of case "
+                f"{result['case']!r} (does t_end reach past its metric window?)"
+            )
+        point.classification = STABLE_INACCURATE
+    elif error > bound:
+        point.classification = STABLE_INACCURATE
+    return point
+
+
+def grid_name(grid: Mapping[str, Sequence[str]]) -> str:
+    """``a_x_b`` from the axes (keys with several values), fixed settings in brackets."""
+    axes = "_x_".join(k for k, v in grid.items() if len(v) > 1) or "point"
+    fixed = ",".join(f"{k}={v[0]}" for k, v in grid.items() if len(v) == 1)
+    return f"{axes}[{fixed}]" if fixed else axes
+
+
+def stability_dir(runs_dir: str | Path, case_name: str, tier: str) -> Path:
+    """Where a case's sweep at ``tier`` lives: ``RUNS/<case>/stability-<tier>``."""
+    return Path(runs_dir) / case_name / f"{STABILITY_PREFIX}{tier}"
+
+
+def _plan(
+    case: Case, grid: Mapping[str, Sequence[str]], tier: str, base_sets: Mapping[str, str]
+) -> list[tuple[dict[str, str], dict[str, Any]]]:
+    """Every grid point with its resolved parameters (bad keys or values raise CaseError)."""
+    if not grid:
+        raise CaseError("a stability grid needs at least one key=v1,v2,... entry")
+    for key, values in grid.items():
+        if not values:
+            raise CaseError(f"grid key {key!r} has no values")
+    keys = list(grid)
+    plan = []
+    for values in itertools.product(*(grid[k] for k in keys)):
+        combo = dict(zip(keys, (str(v) for v in values), strict=True))
+        plan.append((combo, case.resolve(tier, sets={**base_sets, **combo})))
+    return plan
+
+
+def _record_grids(root: Path, case: Case, tier: str, entries: Mapping[str, Any]) -> None:
+    """Merge the named grids into the folder's manifest (a grid re-swept replaces its entry)."""
+    path = root / MANIFEST
+    manifest = json.loads(path.read_text()) if path.exists() else {}
+    manifest.update({"case": case.name, "tier": tier})
+    manifest.setdefault("grids", {}).update(entries)
+    write_json_atomic(path, manifest)
+
+
+def sweep_grids(
+    case: Case,
+    grids: Mapping[str, Mapping[str, Sequence[str]]],
+    *,
+    tier: str = "smoke",
+    base_sets: Mapping[str, str] | None = None,
+    runs_dir: str | Path,
+    force: bool = False,
+    progress: bool = False,
+) -> list[StabilityPoint]:
+    """Sweep several named grids; a point they share is run (or forced) once."""
+    base = dict(DEFAULT_BASE_SETS.get(case.name, {}) if base_sets is None else base_sets)
+    accuracy(case.name)
+    # Resolve every point before running any, so a bad key costs no simulation.
+    plans = {name: _plan(case, grid, tier, base) for name, grid in grids.items()}
+    root = stability_dir(runs_dir, case.name, tier)
+    tags = {
+        name: [variant_tag(case, params, tier) for _, params in plan]
+        for name, plan in plans.items()
+    }
+    _record_grids(
+        root,
+        case,
+        tier,
+        {
+            name: {
+                "axes": {k: [str(v) for v in vals] for k, vals in grids[name].items()},
+                "base_sets": base,
+                "points": [
+                    {"params": combo, "dir": tag}
+                    for (combo, _), tag in zip(plan, tags[name], strict=True)
+                ],
+            }
+            for name, plan in plans.items()
+        },
+    )
+    done: set[str] = set()
+    points = []
+    for name, plan in plans.items():
+        for (combo, params), tag in zip(plan, tags[name], strict=True):
+            out = root / tag
+            result = run_case(
+                case, params, out, tier=tier, force=force and tag not in done, progress=progress
+            )
+            done.add(tag)
+            point = point_from_result(result, grid=name, params=combo, run_dir=out)
+            points.append(point)
+            if progress:
+                print(f"[stability {name}] {_line(point)}", file=sys.stderr, flush=True)
+    return points
+
+
+def sweep(
+    case: Case,
+    grid: Mapping[str, Sequence[str]],
+    *,
+    tier: str = "smoke",
+    base_sets: Mapping[str, str] | None = None,
+    runs_dir: str | Path,
+    force: bool = False,
+    progress: bool = False,
+    name: str | None = None,
+) -> list[StabilityPoint]:
+    """Run the cartesian product of ``grid`` (key -> value strings) and classify each point.
+
+    ``base_sets`` (``--set`` strings) apply to every point, the grid's own keys override them;
+    ``None`` means the case's :data:`DEFAULT_BASE_SETS`. ``name`` labels the grid in the
+    folder's manifest (default :func:`grid_name`).
+    """
+    return sweep_grids(
+        case,
+        {name or grid_name(grid): grid},
+        tier=tier,
+        base_sets=base_sets,
+        runs_dir=runs_dir,
+        force=force,
+        progress=progress,
+    )
+
+
+def points_from_runs(runs: Iterable[Mapping[str, Any]]) -> list[StabilityPoint]:
+    """Points of the named grids recorded beside runs (``result.json`` dicts with ``_dir``).
+
+    Each folder's manifest says which run is which point of which grid; a point whose run is
+    not among ``runs`` (not run yet) is left out.
+    """
+    by_dir = {Path(r["_dir"]).resolve(): r for r in runs}
+    points = []
+    for root in sorted({d.parent for d in by_dir}):
+        path = root / MANIFEST
+        if not path.exists():
+            continue
+        for name, entry in json.loads(path.read_text())["grids"].items():
+            for pt in entry["points"]:
+                run = by_dir.get((root / pt["dir"]).resolve())
+                if run is not None:
+                    points.append(
+                        point_from_result(
+                            run, grid=name, params=pt["params"], run_dir=root / pt["dir"]
+                        )
+                    )
+    return points
+
+
+# The acoustic limit -----------------------------------------------------------------------------
+def acoustic_spectral_radius(h_over_dx: float = _H_OVER_DX, n_k: int = 181) -> float:
+    """``h max_k |G(k)|``: the SPH acoustic operator's spectral radius times ``h / c0``.
+
+    Linearised about rest on a uniform square lattice (spacing dx, volumes dx^2), the
+    continuity equation ``drho_i/dt = -rho_i sum_j (u_j - u_i) . grad_i W_ij V_j`` and the
+    momentum equation ``du_i/dt = -(1/rho_i) sum_j (p_i + p_j) grad_i W_ij V_j`` with
+    ``p = c0^2 (rho - rho0)`` turn a plane wave ``exp(i k . x_j)`` into
+    ``drho/dt = i rho0 G . u`` and ``du/dt = i (c0^2 / rho0) G rho``, where
+    ``G(k) = sum_j sin(k . r_ij) (W'(r_ij) / r_ij) r_ij V_j`` (the ``i = j`` and constant parts
+    cancel by symmetry). The eigenvalues are ``lambda = +-i c0 |G(k)|``; ``|G| -> |k|`` for
+    small k and falls to 0 at the lattice's Nyquist wave, so its maximum over the Brillouin
+    zone is the effective ``k_max``. With ``dt = cfl h / c0`` (Eq. 33), ``|lambda dt| =
+    cfl h |G|`` does not depend on c0. Density diffusion and viscosity add damping (a negative
+    real part) that this estimate leaves out.
+    """
+    reach = math.ceil(2.0 * h_over_dx)
+    n = np.arange(-reach, reach + 1, dtype=float)
+    rx, ry = (a.ravel() for a in np.meshgrid(n, n))
+    r = np.hypot(rx, ry)
+    near = (r > 0.0) & (r < 2.0 * h_over_dx)
+    rx, ry, r = rx[near], ry[near], r[near]
+    weight = dw_array(r, h_over_dx) / r  # W'(r)/r, V_j = dx^2 = 1
+    # |G| is even in each wave-number component (the lattice's mirror symmetries).
+    k = np.linspace(0.0, math.pi, n_k)
+    kx, ky = (a[..., None] for a in np.meshgrid(k, k))
+    s = np.sin(kx * rx + ky * ry) * weight
+    g = np.hypot((s * rx).sum(-1), (s * ry).sum(-1))
+    return float(h_over_dx * g.max())
+
+
+def rk4_acoustic_cfl_limit(h_over_dx: float = _H_OVER_DX) -> float:
+    """CFL beyond which RK4 amplifies the lattice's fastest acoustic mode (2.49 for h = 2 dx)."""
+    return RK4_IMAGINARY_LIMIT / acoustic_spectral_radius(h_over_dx)
+
+
+def acoustic_limit(
+    points: Iterable[StabilityPoint], *, accurate: bool = False
+) -> tuple[float, float]:
+    """``(largest stable cfl, smallest unstable cfl)`` over the points that set cfl.
+
+    ``accurate=False`` counts only what the run's own checks detect; ``accurate=True`` counts
+    ``stable-accurate`` as stable and anything else as failed. NaN where no point is on that
+    side; a largest stable value above the smallest unstable one means that the limit depends
+    on another swept parameter.
+    """
+    good, bad = [], []
+    for p in points:
+        if "cfl" not in p.params:
+            continue
+        failed = p.classification != STABLE_ACCURATE if accurate else p.classification == UNSTABLE
+        (bad if failed else good).append(float(p.params["cfl"]))
+    return (max(good, default=math.nan), min(bad, default=math.nan))
+
+
+def _cfl(value: float) -> str:
+    return "(none)" if math.isnan(value) else f"{value:g}"
+
+
+def limit_sentence(points: Sequence[StabilityPoint]) -> str:
+    """The measured CFL brackets against the linear RK4 limit, in one sentence ('' if no cfl)."""
+    if not any("cfl" in p.params for p in points):
+        return ""
+    detected = [_cfl(v) for v in acoustic_limit(points)]
+    kept = [_cfl(v) for v in acoustic_limit(points, accurate=True)]
+    return (
+        f"CFL: the run's checks pass up to {detected[0]} and stop a run from {detected[1]}; "
+        f"accurate up to {kept[0]}, inaccurate or unstable from {kept[1]}; linear RK4 "
+        f"limit for the SPH acoustic operator (h = {_H_OVER_DX:g} dx, square lattice) "
+        f"{rk4_acoustic_cfl_limit():.2f} (= 2 sqrt(2) / {acoustic_spectral_radius():.3f})"
+    )
+
+
+# Output -----------------------------------------------------------------------------------------
+def map_frame(points: Sequence[StabilityPoint]) -> pd.DataFrame:
+    """One row per point: grid, its parameters (one column each), class, error, failure, cost."""
+    keys = list(dict.fromkeys(k for p in points for k in p.params))
+    return pd.DataFrame(
+        {
+            "grid": p.grid,
+            "point": p.label,
+            **{k: p.params.get(k, "") for k in keys},
+            **{k: v for k, v in asdict(p).items() if k not in ("grid", "params")},
+        }
+        for p in points
+    )
+
+
+def write_map(points: Sequence[StabilityPoint], path: str | Path) -> Path:
+    """Write the points as CSV (atomically) and return the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    _write_csv_atomic(path, map_frame(points))
+    return path
+
+
+def _line(p: StabilityPoint) -> str:
+    text = f"{p.label}: {p.classification}"
+    if not math.isnan(p.error):
+        text += f" (error {100 * p.error:.2f} %)"
+    if p.classification == UNSTABLE:
+        text += f" at t = {p.t_fail:.4g} s: {p.quantity}"
+    return text + f"; {p.wall_s:.1f} s, {p.particle_steps:.3g} particle-steps"
+
+
+def summary_table(points: Sequence[StabilityPoint]) -> str:
+    """A fixed-width text table of the points for the terminal."""
+    head = ("grid", "point", "class", "error %", "t_fail s", "failure", "wall s", "p-steps")
+    rows = [
+        (
+            p.grid,
+            p.label,
+            p.classification,
+            "-" if math.isnan(p.error) else f"{100 * p.error:.2f}",
+            "-" if math.isnan(p.t_fail) else f"{p.t_fail:.4g}",
+            f"{p.quantity}: {p.cause}" if p.quantity else "",
+            f"{p.wall_s:.1f}",
+            f"{p.particle_steps:.3g}",
+        )
+        for p in points
+    ]
+    # The failure text is long; it goes last and is not padded.
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
+    order = (0, 1, 2, 3, 4, 6, 7, 5)
+    return "\n".join(
+        "  ".join(r[i].ljust(widths[i]) if i != 5 else r[i] for i in order).rstrip()
+        for r in [head, *rows]
+    )
+
+
+# Command line -----------------------------------------------------------------------------------
+def _parse_grid(items: Sequence[str]) -> dict[str, list[str]]:
+    grid: dict[str, list[str]] = {}
+    for item in items:
+        key, sep, values = item.partition("=")
+        if not sep or not key.strip() or not values.strip():
+            raise CaseError(f"--grid expects key=v1,v2,..., got {item!r}")
+        grid[key.strip()] = [v.strip() for v in values.split(",")]
+    return grid
+
+
+def add_stability_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``stability`` on the ``landslide-vv`` sub-command parsers."""
+    p = subparsers.add_parser(
+        "stability",
+        help="stability map: sweep short runs over extreme settings and classify each point",
+        description=__doc__.split("\n\n")[0],
+    )
+    p.add_argument("case")
+    p.add_argument(
+        "--grid",
+        action="append",
+        default=[],
+        metavar="KEY=V1,V2,...",
+        help="one axis of a single grid (repeat for more axes; one value = a fixed setting); "
+        "none: the case's default grids. The case's base settings (the hydrostatic start "
+        "for the column) apply unless a grid key overrides them",
+    )
+    p.add_argument("--tier", default="smoke")
+    p.add_argument("--runs", default=str(DEFAULT_RUNS))
+    p.add_argument("--force", action="store_true", help="recompute even if inputs match")
+    p.add_argument("--quiet", action="store_true")
+    return p
+
+
+def cmd_stability(args: argparse.Namespace) -> int:
+    """Sweep, print the table and the CFL limit, write ``map.csv``: 0, or 2 for bad input."""
+    try:
+        case = get_case(args.case)
+        if args.grid:
+            grid = _parse_grid(args.grid)
+            grids: Mapping[str, Mapping[str, Sequence[str]]] = {grid_name(grid): grid}
+        elif case.name in DEFAULT_GRIDS:
+            grids = DEFAULT_GRIDS[case.name]
+        else:
+            raise CaseError(f"case {case.name!r} has no default stability grid; give --grid")
+        t0 = time.perf_counter()
+        points = sweep_grids(
+            case,
+            grids,
+            tier=args.tier,
+            runs_dir=args.runs,
+            force=args.force,
+            progress=not args.quiet,
+        )
+    except (CaseError, ConfigError) as err:
+        print(f"landslide-vv: error: {err}", file=sys.stderr)
+        return 2
+    elapsed = time.perf_counter() - t0
+    unique = {p.run_dir: p for p in points}.values()
+    out = write_map(points, stability_dir(args.runs, case.name, args.tier) / "map.csv")
+    print(summary_table(points))
+    sentence = limit_sentence(points)
+    if sentence:
+        print(sentence)
+    counts = ", ".join(f"{sum(p.classification == c for p in points)} {c}" for c in CLASSES)
+    print(
+        f"{len(points)} point(s), {len(unique)} run(s): {counts}; recorded cost "
+        f"{sum(p.wall_s for p in unique):.0f} s wall, "
+        f"{sum(p.particle_steps for p in unique):.3g} particle-steps "
+        f"(this sweep took {elapsed:.0f} s) -> {out}"
+    )
+    return 0

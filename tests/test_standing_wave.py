@@ -1,0 +1,26 @@
+"""Standing wave (SPEC §6.9): gauges read the imposed surface; frequency near theory."""
+
+import math
+
+import numpy as np
+
+from cases.catalogue.standing_wave import StandingWave, zero_crossing_frequency
+from cases.harness import run_case
+
+
+def test_zero_crossing_frequency_of_a_known_signal():
+    t = np.linspace(0, 5, 2001)
+    assert math.isclose(zero_crossing_frequency(t, 0.3 * np.cos(4.2 * t)), 4.2, rel_tol=1e-4)
+
+
+def test_smoke_wave_frequency_and_gauge(tmp_path):
+    case = StandingWave()
+    res = run_case(case, case.resolve("smoke"), tmp_path / "sw", tier="smoke", progress=False)
+    m = res["metrics"]
+    # the gauge at L/4 reads a cos(pi/4) = 7.07 mm at t = 0 to within its dx/20 sampling
+    # plus the kernel-sum surface offset (measured 7.05 mm)
+    assert abs(m["eta_initial_m"] - 0.01 * math.cos(math.pi / 4)) < 0.02 / 20
+    # measured 2.3 % at dx = 0.02 m (compressibility and the coarse surface); bound 5 %
+    assert m["omega_relerr"] < 0.05
+    # the amplitude neither blows up nor dies within two periods (measured ratio 1.02)
+    assert 0.8 < m["amplitude_ratio_last_first"] < 1.2
