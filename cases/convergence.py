@@ -67,6 +67,10 @@ def converge(
                 "pairwise": [],
                 "note": "fewer than two finite positive errors",
             }
+    expected = getattr(case, "expected_order", {})
+    for name, (lo, hi, why) in expected.items():
+        if name in orders:
+            orders[name]["expected"] = {"min": lo, "max": hi, "why": why}
     study = {
         "case": case.name,
         "tier": tier,

@@ -41,6 +41,13 @@ class ChannelFlow(Case):
         "paper": Tier(0.0025, 0.5, "L/40"),
     }
     convergence_metrics = ("u_l2_rel_max", "u_linf_rel_max")
+    # What the method can do: the Morris Laplacian is second order on a regular lattice, the
+    # no-slip ghost velocity (2 u_w - Shepard mean) is first order at the wall, and the
+    # compressibility (Ma = 0.05) and density-diffusion errors set a floor under refinement.
+    expected_order = {
+        "u_l2_rel_max": (1.0, 2.0, "first-order wall, second-order interior"),
+        "u_linf_rel_max": (1.0, 2.0, "largest error next to the walls"),
+    }
     # resolutions of the convergence study that `validate` runs at each tier (L = 0.1 m)
     convergence_dx = {
         "smoke": (0.0125, 0.01),

@@ -64,6 +64,9 @@ class StandingWave(Case):
         "paper": Tier(0.005, 4.0, "dx = 0.005 m"),
     }
     convergence_metrics = ("omega_relerr",)
+    # The frequency error mixes the O(dx) surface representation with O(Ma^2) compressibility
+    # (Ma = sqrt(g d)/c0 = 0.1): about first order until the compressibility floor.
+    expected_order = {"omega_relerr": (0.5, 2.0, "surface resolution, then the Ma^2 floor")}
     convergence_dx = {"standard": (0.02, 0.01, 0.005)}
 
     def default_parameters(self) -> dict[str, Any]:

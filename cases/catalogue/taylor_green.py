@@ -37,6 +37,12 @@ class TaylorGreen(Case):
         "paper": Tier(1.0 / 100, 1.0, "100 x 100"),
     }
     convergence_metrics = ("u_l2_rel_max", "ke_relerr_max")
+    # Without particle shifting the lattice disorders, which no refinement at fixed h/dx
+    # removes: no order is expected over the whole run (SPEC §6.4 asks for shifting on/off).
+    expected_order = {
+        "u_l2_rel_max": (0.0, 2.0, "disorder without shifting saturates it"),
+        "ke_relerr_max": (0.0, 2.0, "disorder without shifting saturates it"),
+    }
     convergence_dx = {"standard": (1.0 / 25, 1.0 / 50, 1.0 / 100)}
 
     def default_parameters(self) -> dict[str, Any]:

@@ -46,8 +46,10 @@ def section(runs_dir: Path) -> str:
     """All convergence studies: figures and a table of errors, orders and cost."""
     studies = load_studies(runs_dir)
     if not studies:
-        return ("<p><em>No convergence study recorded yet "
-                "(landslide-vv converge CASE --dx ...).</em></p>")
+        return (
+            "<p><em>No convergence study recorded yet "
+            "(landslide-vv converge CASE --dx ...).</em></p>"
+        )
     parts = []
     for st in studies:
         parts.append(
@@ -67,14 +69,21 @@ def section(runs_dir: Path) -> str:
         ]
         parts.append(table(rows))
         parts.append(
-            "<p>"
-            + "; ".join(
-                f"{html.escape(k)}: order {o['order']:.2f} (pairwise "
-                f"{', '.join(f'{p:.2f}' for p in o['pairwise'])})"
-                if o["order"] is not None
-                else f"{html.escape(k)}: no order"
-                for k, o in st["orders"].items()
+            table(
+                [
+                    {
+                        "metric": k,
+                        "observed order": o["order"] if o["order"] is not None else float("nan"),
+                        "pairwise": ", ".join(f"{p:.2f}" for p in o["pairwise"]),
+                        "expected": (
+                            f"{o['expected']['min']:g} to {o['expected']['max']:g}"
+                            if "expected" in o
+                            else "-"
+                        ),
+                        "what limits it": o.get("expected", {}).get("why", o.get("note", "")),
+                    }
+                    for k, o in st["orders"].items()
+                ]
             )
-            + "</p>"
         )
     return "\n".join(parts)

@@ -116,6 +116,24 @@ def _fig_profiles(runs: list[dict[str, Any]], start: str) -> str:
     return svg(fig)
 
 
+def _fig_cost(runs: list[dict[str, Any]]) -> str:
+    """Accuracy against cost across the numerical options (a Pareto view)."""
+    fig, ax = plt.subplots(figsize=(5.5, 3.6))
+    for run in runs:
+        m = run["metrics"]
+        errs = [m.get(f"p_relerr_mean_{p}") for p in PROBES]
+        if any(e is None or not math.isfinite(e) for e in errs):
+            continue
+        marker = "o" if run["parameters"]["initial_state"] == "rest" else "s"
+        ax.loglog(run["wall_s"], max(errs), marker, color=COLOURS.get(_form(run), "k"),
+                  label=f"{_form(run)}, {run['parameters']['initial_state']}")
+    ax.set_xlabel("wall time [s]")
+    ax.set_ylabel("largest mean relative error over the probes")
+    ax.legend(fontsize=6)
+    ax.set_title("accuracy against cost per diffusion form (runs that finished)", fontsize=8)
+    return svg(fig)
+
+
 def _row(run: dict[str, Any]) -> dict[str, Any]:
     m = run["metrics"]
     row: dict[str, Any] = {"diffusion": _form(run), "start": run["parameters"]["initial_state"]}
@@ -195,6 +213,7 @@ def section(runs: list[dict[str, Any]]) -> str:
     rows = [_row(r) for r in matrix]
     parts.append(table(rows).replace("&amp;ndash;", "&ndash;"))
     parts.append(_claim(matrix))
+    parts.append(_fig_cost(matrix))
     others = [r for r in runs if r not in matrix]
     if others:
         parts.append("<h3>Variants</h3>")
