@@ -11,6 +11,7 @@ from cases.convergence import converge, format_study
 from cases.gate import DEFAULT_SELF_REFERENCE, DEFAULT_THRESHOLDS, main_check
 from cases.harness import DEFAULT_RUNS, run_case, variant_tag
 from cases.registry import CATALOGUE, get_case
+from cases.show import draw_setup
 from reports.store import record_result
 from solver.config import ConfigError
 
@@ -70,7 +71,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.out
         else DEFAULT_RUNS / case.name / args.tier / variant_tag(case, params, args.tier)
     )
-    result = run_case(case, params, out, tier=args.tier, force=args.force, progress=not args.quiet)
+    result = run_case(
+        case,
+        params,
+        out,
+        tier=args.tier,
+        force=args.force,
+        progress=not args.quiet,
+        vtk_every=args.vtk,
+    )
     record_result(result, args.history)
     _print_result(result, out)
     return 3 if result["status"] == "unstable" else 0
@@ -123,6 +132,14 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_show(args: argparse.Namespace) -> int:
+    case = get_case(args.case)
+    params = case.resolve(args.tier, dx=args.dx, variant=args.variant, sets=_parse_sets(args.set))
+    out = Path(args.out) if args.out else DEFAULT_RUNS.parent / "setup" / f"{case.name}.png"
+    print(draw_setup(case, params, out))
+    return 0
+
+
 def cmd_converge(args: argparse.Namespace) -> int:
     case = get_case(args.case)
     study = converge(
@@ -166,6 +183,14 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--force", action="store_true", help="recompute even if inputs match")
     r.add_argument("--quiet", action="store_true")
     r.add_argument("--history", help="result store (default reports/history.sqlite)")
+    r.add_argument("--vtk", type=float, metavar="DT", help="also write VTK snapshots every DT s")
+    sh = sub.add_parser("show", help="draw the initial set-up of a case (PNG)")
+    sh.add_argument("case")
+    sh.add_argument("--tier", default="smoke")
+    sh.add_argument("--dx", type=float)
+    sh.add_argument("--variant")
+    sh.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    sh.add_argument("--out")
     v = sub.add_parser("validate", help="run the validation matrix of every case and report")
     v.add_argument("--tier", default="standard")
     v.add_argument("--cases", nargs="*")
@@ -220,6 +245,7 @@ def main(argv: list[str] | None = None) -> int:
         "report": cmd_report,
         "check": cmd_check,
         "converge": cmd_converge,
+        "show": cmd_show,
     }
     try:
         return handlers[args.command](args)

@@ -24,6 +24,7 @@ import numpy as np
 
 import solver
 from cases.case import Case
+from cases.vtk import VtkSnapshots
 from solver.diagnostics import SimulationError
 from solver.simulation import RunSummary, simulate
 
@@ -111,8 +112,12 @@ def run_case(
     tier: str,
     force: bool = False,
     progress: bool = True,
+    vtk_every: float | None = None,
 ) -> dict[str, Any]:
-    """Run (or reuse) one case run; returns the content of its ``result.json``."""
+    """Run (or reuse) one case run; returns the content of its ``result.json``.
+
+    ``vtk_every`` (seconds) also writes particle snapshots as VTK under ``out_dir/vtk``.
+    """
     out_dir = Path(out_dir)
     digest = input_hash(case, params)
     result_path = out_dir / "result.json"
@@ -128,7 +133,11 @@ def run_case(
     n_ghost = len(scene.particles) - n_particles
     failure: str | None = None
     try:
-        summary = simulate(scene, params["t_end"], observers, progress=progress)
+        extra = []
+        if vtk_every:
+            n = int(np.floor(params["t_end"] / vtk_every + 1e-9))
+            extra.append(VtkSnapshots(np.arange(n + 1) * vtk_every, out_dir / "vtk"))
+        summary = simulate(scene, params["t_end"], [*observers, *extra], progress=progress)
     except SimulationError as err:
         summary = err.summary if isinstance(err.summary, RunSummary) else RunSummary()
         failure = str(err)

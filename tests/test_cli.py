@@ -63,3 +63,21 @@ def test_list_shows_tiers_with_particle_counts(capsys):
     assert main(["list"]) == 0
     out = capsys.readouterr().out
     assert "stratified-column" in out and "2400 particles" in out and "smoke" in out
+
+
+def test_show_draws_the_setup_and_run_writes_vtk(tmp_path):
+    import xml.etree.ElementTree as ET
+
+    png = tmp_path / "setup.png"
+    assert main(["show", "standing-wave", "--out", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    out = tmp_path / "sw"
+    assert main(["run", "standing-wave", "--set", "t_end=0.1", "--vtk", "0.05", "--out",
+                 str(out), "--quiet", "--history", str(tmp_path / "h.sqlite")]) == 0
+    pvd = ET.parse(out / "vtk" / "particles.pvd").getroot()
+    files = [d.get("file") for d in pvd.iter("DataSet")]
+    assert len(files) == 3
+    piece = ET.parse(out / "vtk" / files[-1]).getroot().find(".//Piece")
+    n = int(piece.get("NumberOfPoints"))
+    pts = piece.find("Points/DataArray").text.split()
+    assert n == 1250 and len(pts) == 3 * n
