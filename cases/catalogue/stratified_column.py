@@ -254,7 +254,10 @@ class StratifiedColumn(Case):
                 metrics[f"p_drift_pa_s_{name}"] = drift_rate(t, p, ref, window)
                 metrics[f"p_mean_{name}_pa"] = float(np.mean(p[in_window]))
                 metrics[f"p_ref_mean_{name}_pa"] = float(np.mean(ref[in_window]))
-            metrics[f"settle_time_{name}"] = settle_time(t, p, ref, params["settle_tolerance"])
+            # a run its checks stopped never settled, whatever its last samples did
+            metrics[f"settle_time_{name}"] = (
+                settle_time(t, p, ref, params["settle_tolerance"])
+                if summary.status != "unstable" else math.nan)
         tables = {"probes": frame}
         last = snaps.last()
         if last is not None and len(snaps.frames) > 1:
