@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
+import os
 import sys
+from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 from cases.case import CaseError
@@ -85,33 +87,74 @@ def cmd_run(args: argparse.Namespace) -> int:
     return 3 if result["status"] == "unstable" else 0
 
 
+def _validate_task(
+    name: str,
+    tier: str,
+    sets: dict[str, str],
+    dx: float | None,
+    out: str,
+    force: bool,
+    progress: bool,
+    threads: int,
+) -> dict:
+    """One run of the validation matrix (a module-level function, so workers can pickle it)."""
+    import numba
+
+    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    case = get_case(name)
+    params = case.resolve(tier, dx=dx, sets=sets)
+    return run_case(case, params, Path(out), tier=tier, force=force, progress=progress)
+
+
 def cmd_validate(args: argparse.Namespace) -> int:
     names = args.cases or list(CATALOGUE)
     runs = Path(args.runs)
-    n_unstable = 0
+    tasks = []
     for name in names:
         case = get_case(name)
         if args.tier not in case.tiers:
             print(f"{name}: no tier {args.tier!r}, skipped")
             continue
         for entry in case.validation_matrix:
-            params = case.resolve(args.tier, sets={k: str(v) for k, v in entry.items()})
+            sets = {k: str(v) for k, v in entry.items()}
+            params = case.resolve(args.tier, sets=sets)
             out = runs / case.name / args.tier / variant_tag(case, params, args.tier)
-            result = run_case(
-                case, params, out, tier=args.tier, force=args.force, progress=not args.quiet
+            tasks.append((name, sets, None, out))
+        # the resolutions of the case's convergence study, where `converge` will look for them
+        for dx in getattr(case, "convergence_dx", {}).get(args.tier, ()):
+            tasks.append(
+                (name, {}, dx, runs / name / f"converge-{args.tier}" / "default" / f"dx={dx:g}")
             )
-            record_result(result, args.history)
-            n_unstable += result["status"] == "unstable"
-            print(
-                f"{name} [{args.tier}] {result['variant']}: {result['status']} "
-                f"({result['wall_s']:.1f} s)",
-                flush=True,
-            )
+    jobs = max(1, min(args.jobs, len(tasks)))
+    threads = max(1, (os.cpu_count() or 1) // jobs)
+    n_unstable = 0
+
+    def report(result: dict) -> None:
+        nonlocal n_unstable
+        record_result(result, args.history)
+        n_unstable += result["status"] == "unstable"
+        print(
+            f"{result['case']} [{args.tier}] dx={result['dx']:g} {result['variant']}: "
+            f"{result['status']} ({result['wall_s']:.1f} s)",
+            flush=True,
+        )
+
+    calls = [
+        (n, args.tier, s, dx, str(o), args.force, not args.quiet and jobs == 1, threads)
+        for n, s, dx, o in tasks
+    ]
+    if jobs == 1:
+        for call in calls:
+            report(_validate_task(*call))
+    else:
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            for fut in as_completed([pool.submit(_validate_task, *c) for c in calls]):
+                report(fut.result())
+    for name in names:
+        case = get_case(name)
         dxs = getattr(case, "convergence_dx", {}).get(args.tier)
         if dxs:
-            study = converge(
-                case, dxs, tier=args.tier, runs_dir=runs, force=args.force, progress=not args.quiet
-            )
+            study = converge(case, dxs, tier=args.tier, runs_dir=runs, progress=False)
             print(format_study(study), flush=True)
     if not args.no_report:
         from reports.build import build_site
@@ -119,8 +162,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
         index = build_site(runs, Path(args.site))
         print(f"report: {index}")
     print(
-        f"validate: done ({n_unstable} run(s) stopped by their stability checks, as "
-        "recorded in their results)"
+        f"validate: done, {len(tasks)} run(s) with {jobs} worker(s) x {threads} thread(s); "
+        f"{n_unstable} stopped by their stability checks, as recorded in their results"
     )
     return 0
 
@@ -200,6 +243,12 @@ def main(argv: list[str] | None = None) -> int:
     v.add_argument("--no-report", action="store_true")
     v.add_argument("--quiet", action="store_true")
     v.add_argument("--history", help="result store (default reports/history.sqlite)")
+    v.add_argument(
+        "--jobs",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="worker processes (numba threads per worker = cores / jobs)",
+    )
     cv = sub.add_parser("converge", help="run a case at several dx and fit the observed order")
     cv.add_argument("case")
     cv.add_argument("--dx", type=float, nargs="+", required=True)

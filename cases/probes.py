@@ -88,9 +88,15 @@ class WaveGauges:
     the particles of the chosen phases, sampled on the gauge's vertical line.
     """
 
-    def __init__(self, gauges: Mapping[str, float], times: np.ndarray, still_level: float,
-                 search: tuple[float, float], resolution: float,
-                 phases: tuple[int, ...] | None = None) -> None:
+    def __init__(
+        self,
+        gauges: Mapping[str, float],
+        times: np.ndarray,
+        still_level: float,
+        search: tuple[float, float],
+        resolution: float,
+        phases: tuple[int, ...] | None = None,
+    ) -> None:
         self.names = list(gauges)
         self.x = np.array([gauges[k] for k in self.names], dtype=float)
         self.times = np.asarray(times, dtype=float)
@@ -102,12 +108,18 @@ class WaveGauges:
         self.eta: list[list[float]] = []
 
     def __call__(self, view: ParticleView) -> None:
-        sel = np.ones(len(view.x), bool) if self.phases is None else np.isin(view.phase,
-                                                                               self.phases)
+        sel = (
+            np.ones(len(view.x), bool) if self.phases is None else np.isin(view.phase, self.phases)
+        )
         x, y, vol = view.x[sel], view.y[sel], view.vol[sel]
         self.t.append(view.t)
-        self.eta.append([surface_height(xg, x, y, vol, view.h, *self.search, self.resolution)
-                         - self.still_level for xg in self.x])
+        self.eta.append(
+            [
+                surface_height(xg, x, y, vol, view.h, *self.search, self.resolution)
+                - self.still_level
+                for xg in self.x
+            ]
+        )
 
     def frame(self) -> pd.DataFrame:
         """Columns ``t_s`` and ``eta_<gauge>_m``."""

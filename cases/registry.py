@@ -4,12 +4,21 @@ from __future__ import annotations
 
 from cases.case import Case, CaseError
 from cases.catalogue.channel_flows import Couette, Poiseuille
+from cases.catalogue.slope_basin import SlopeBasin
 from cases.catalogue.standing_wave import StandingWave
 from cases.catalogue.stratified_column import StratifiedColumn
 from cases.catalogue.taylor_green import TaylorGreen
 
 CATALOGUE: dict[str, Case] = {
-    c.name: c for c in (StratifiedColumn(), Poiseuille(), Couette(), TaylorGreen(), StandingWave())
+    c.name: c
+    for c in (
+        StratifiedColumn(),
+        Poiseuille(),
+        Couette(),
+        TaylorGreen(),
+        StandingWave(),
+        SlopeBasin(),
+    )
 }
 
 

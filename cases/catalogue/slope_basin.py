@@ -239,9 +239,7 @@ class SlopeBasin(Case):
         window = (params["metric_window_start"], params["t_end"])
         in_window = (t >= window[0]) & (t <= window[1])
         metrics: dict[str, float] = {}
-        for name in PROBES:
-            if not in_window.any():
-                break
+        for name in PROBES if in_window.any() else ():
             p = frame[f"p_{name}_pa"].to_numpy()
             ref = frame[f"p_ref_{name}_pa"].to_numpy()
             stats = relative_error_stats(t, p, ref, window)

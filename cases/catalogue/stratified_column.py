@@ -16,7 +16,7 @@ import numpy as np
 import pandas as pd
 
 from cases.case import Case, CaseError, CaseOutput, Tier
-from cases.hydrostatic import Layer, TankHydrostatics
+from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
 from cases.metrics import drift_rate, relative_error_stats, settle_time
 from cases.probes import PressureProbes, Snapshots
 from solver.config import DIFFUSION_FORMS, Numerics, Phase, Physics
@@ -166,10 +166,7 @@ class StratifiedColumn(Case):
             # Same particles and masses, each moved down to where the mass below it equals
             # its lattice mass coordinate (SPEC §5.1), at the density of its exact pressure.
             exact = self.hydrostatics(params, self.layer_masses(phase, rho0, dx))
-            z_inc, m_inc = inc.mass_table()
-            z_c, m_c = exact.mass_table()
-            zeta_new = np.interp(np.interp(zeta, z_inc, m_inc), m_c, z_c)
-            pts = pts + np.outer(zeta_new - zeta, exact.up)
+            pts = move_to_levels(pts, inc, exact)
             rho_init = exact.density(pts, rho0[phase])
         particles = make_particles(
             pts, phase, rho0, eta, dx, ghosts.positions, ghosts.normals, rho_init=rho_init
