@@ -394,13 +394,20 @@ def limit_sentence(points: Sequence[StabilityPoint]) -> str:
     """The measured CFL brackets against the linear RK4 limit, in one sentence ('' if no cfl)."""
     if not any("cfl" in p.params for p in points):
         return ""
-    detected = [_cfl(v) for v in acoustic_limit(points)]
-    kept = [_cfl(v) for v in acoustic_limit(points, accurate=True)]
+    brackets = []
+    for accurate, passing, failing in (
+        (False, "the run's checks pass up to", "stop a run from"),
+        (True, "accurate up to", "inaccurate or unstable from"),
+    ):
+        good, bad = acoustic_limit(points, accurate=accurate)
+        text = f"{passing} {_cfl(good)}, {failing} {_cfl(bad)}"
+        if good > bad:
+            text += " (overlapping: the limit depends on another swept setting)"
+        brackets.append(text)
     return (
-        f"CFL: the run's checks pass up to {detected[0]} and stop a run from {detected[1]}; "
-        f"accurate up to {kept[0]}, inaccurate or unstable from {kept[1]}; linear RK4 "
-        f"limit for the SPH acoustic operator (h = {_H_OVER_DX:g} dx, square lattice) "
-        f"{rk4_acoustic_cfl_limit():.2f} (= 2 sqrt(2) / {acoustic_spectral_radius():.3f})"
+        f"CFL: {'; '.join(brackets)}; linear RK4 limit for the SPH acoustic operator "
+        f"(h = {_H_OVER_DX:g} dx, square lattice) {rk4_acoustic_cfl_limit():.2f} "
+        f"(= 2 sqrt(2) / {acoustic_spectral_radius():.3f})"
     )
 
 

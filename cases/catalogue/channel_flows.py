@@ -50,7 +50,7 @@ class ChannelFlow(Case):
     }
     # resolutions of the convergence study that `validate` runs at each tier (L = 0.1 m)
     convergence_dx = {
-        "smoke": (0.0125, 0.01),
+        "smoke": (0.01, 0.005),
         "standard": (0.01, 0.005, 0.0025),
         "paper": (0.01, 0.005, 0.0025, 0.00125),
     }
