@@ -14,6 +14,7 @@ from cases.gate import DEFAULT_SELF_REFERENCE, DEFAULT_THRESHOLDS, main_check
 from cases.harness import DEFAULT_RUNS, run_case, variant_tag
 from cases.registry import CATALOGUE, get_case
 from cases.show import draw_setup
+from cases.stability import add_stability_parser, cmd_stability
 from reports.store import record_result
 from solver.config import ConfigError
 
@@ -286,6 +287,7 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--self-reference", default=str(DEFAULT_SELF_REFERENCE))
     c.add_argument("--runs", help="first record every result.json below this folder")
     c.add_argument("--all", action="store_true", help="list passing checks too")
+    add_stability_parser(sub)
     args = ap.parse_args(argv)
     handlers = {
         "list": cmd_list,
@@ -295,6 +297,7 @@ def main(argv: list[str] | None = None) -> int:
         "check": cmd_check,
         "converge": cmd_converge,
         "show": cmd_show,
+        "stability": cmd_stability,
     }
     try:
         return handlers[args.command](args)

@@ -25,7 +25,7 @@ import math
 import re
 import sys
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -51,9 +51,11 @@ STABILITY_PREFIX = "stability-"
 # the paper's settings (cfl 1.25, c0 20 m/s) started from the hydrostatic state leave a mean
 # error at P2 over [2, t_end] s of about 0.3 % (0.33 % with the paper's incremental term, 0.29 %
 # with incremental_same_phase); started from rest, the settle transient alone leaves 2.7-5 %.
-# 3 % is ten times the error of a healthy point yet far below what a broken one shows (15-40 %
-# above the acoustic limit), so the class does not flip on run-to-run noise; it is a coarse-tier
-# bound, to be tightened (about dx^2) for a sweep at the standard tier.
+# 3 % is ten times the error of the paper's point and three times the worst healthy point of the
+# default sweep (0.06-1.1 %: c0 = 10 m/s, delta = 0.2, density ratio 10), yet below every broken
+# one (5 % for molteni at equal densities, 6-26 % above the acoustic limit, 41 % without
+# diffusion), so no class flips on run-to-run noise. It is a coarse-tier bound, to be re-derived
+# from measured values before a sweep at the standard tier.
 ACCURACY: dict[str, tuple[str, float, str]] = {
     "stratified-column": ("p_relerr_mean_P2", 0.03, "mean relative error at P2 over [2, t_end] s"),
 }
@@ -72,7 +74,8 @@ _FORMS = [form for form in DIFFUSION_FORMS if form != "none"]
 # 4 s are kept (not cut to the 2.5 s the metric window would allow) because the traditional
 # baseline's bottom rows first cross the wall at about 3.4 s. Cost: the number of steps scales
 # as c0 / cfl, so the costly low-cfl, high-c0 corner is left out of the 2-D grid; the 1-D cfl
-# grid reaches down to 0.25 at the paper's c0 and brackets the linear RK4 limit (2.49).
+# grid reaches down to 0.25 at the paper's c0 and brackets the linear RK4 limit (2.49). Measured:
+# 55 points, 49 runs, 4.7e7 particle-steps, 330 s on the 2-core machine (one numba thread).
 DEFAULT_GRIDS: dict[str, dict[str, dict[str, list[str]]]] = {
     "stratified-column": {
         "cfl": {"cfl": ["0.25", "0.5", "1.0", "1.25", "1.5", "2.0", "2.25", "2.5", "3.0", "4.0"]},
@@ -134,17 +137,13 @@ def accuracy(case_name: str) -> tuple[str, float, str]:
         ) from None
 
 
-def _number(value: Any) -> float:
-    return math.nan if value is None else float(value)
-
-
 def point_from_result(
     result: Mapping[str, Any], *, grid: str, params: Mapping[str, str], run_dir: str | Path
 ) -> StabilityPoint:
     """Classify one run from its ``result.json`` content."""
     metric, bound, _ = accuracy(result["case"])
     metrics = result["metrics"]
-    error = _number(metrics.get(metric))
+    error = math.nan if metrics.get(metric) is None else float(metrics[metric])
     penetrations = [e for e in result["events"] if e["kind"] == "wall_penetration"]
     unstable = result["status"] == UNSTABLE or (
         result["status"] == "warning" and metrics.get("n_wall_penetrations", 0) > 0
@@ -171,13 +170,15 @@ def point_from_result(
                 point.quantity, point.cause = stop["quantity"], stop["cause"]
         # A wall crossing that the run survived (on_wall_penetration = warn) is the first
         # failure when it came before the stop.
-        if penetrations and not penetrations[0]["t"] >= point.t_fail:  # also for t_fail NaN
+        if penetrations and (math.isnan(point.t_fail) or penetrations[0]["t"] < point.t_fail):
             point.t_fail = float(penetrations[0]["t"])
             point.quantity = "wall penetration"
             point.message = penetrations[0]["message"]
             point.cause = point.cause or "particles passed through a wall (the run went on)"
         return point
     if math.isnan(error):
+        # A run without the metric was asked the wrong question; one whose metric is NaN
+        # (probes lost their neighbours) cannot be called accurate.
         if metric not in metrics:
             raise CaseError(
                 f"run {run_dir} finished but has no {metric!r}, the accuracy metric of case "
@@ -190,10 +191,14 @@ def point_from_result(
 
 
 def grid_name(grid: Mapping[str, Sequence[str]]) -> str:
-    """``a_x_b`` from the axes (keys with several values), fixed settings in brackets."""
-    axes = "_x_".join(k for k, v in grid.items() if len(v) > 1) or "point"
+    """``a=1,2 x b=3,4 [c=5]``: axes with their values, fixed settings in brackets.
+
+    The values are part of the name so that a custom grid never replaces a default grid of the
+    same axes in the folder's manifest.
+    """
+    axes = " x ".join(f"{k}={','.join(v)}" for k, v in grid.items() if len(v) > 1) or "point"
     fixed = ",".join(f"{k}={v[0]}" for k, v in grid.items() if len(v) == 1)
-    return f"{axes}[{fixed}]" if fixed else axes
+    return f"{axes} [{fixed}]" if fixed else axes
 
 
 def stability_dir(runs_dir: str | Path, case_name: str, tier: str) -> Path:
@@ -307,6 +312,24 @@ def sweep(
     )
 
 
+def _manifest_points(
+    root: Path, result_of: Callable[[Path], Mapping[str, Any] | None]
+) -> list[StabilityPoint]:
+    """The points of every named grid in ``root``'s manifest whose run ``result_of`` finds."""
+    path = root / MANIFEST
+    if not path.exists():
+        return []
+    points = []
+    for name, entry in json.loads(path.read_text())["grids"].items():
+        for pt in entry["points"]:
+            run = result_of(root / pt["dir"])
+            if run is not None:
+                points.append(
+                    point_from_result(run, grid=name, params=pt["params"], run_dir=root / pt["dir"])
+                )
+    return points
+
+
 def points_from_runs(runs: Iterable[Mapping[str, Any]]) -> list[StabilityPoint]:
     """Points of the named grids recorded beside runs (``result.json`` dicts with ``_dir``).
 
@@ -314,21 +337,21 @@ def points_from_runs(runs: Iterable[Mapping[str, Any]]) -> list[StabilityPoint]:
     not among ``runs`` (not run yet) is left out.
     """
     by_dir = {Path(r["_dir"]).resolve(): r for r in runs}
-    points = []
-    for root in sorted({d.parent for d in by_dir}):
-        path = root / MANIFEST
-        if not path.exists():
-            continue
-        for name, entry in json.loads(path.read_text())["grids"].items():
-            for pt in entry["points"]:
-                run = by_dir.get((root / pt["dir"]).resolve())
-                if run is not None:
-                    points.append(
-                        point_from_result(
-                            run, grid=name, params=pt["params"], run_dir=root / pt["dir"]
-                        )
-                    )
-    return points
+    return [
+        p
+        for root in sorted({d.parent for d in by_dir})
+        for p in _manifest_points(root, lambda d: by_dir.get(d.resolve()))
+    ]
+
+
+def recorded_points(runs_dir: str | Path, case_name: str, tier: str) -> list[StabilityPoint]:
+    """Every point recorded in a case's sweep folder, over all the grids swept into it."""
+
+    def result_of(run_dir: Path) -> dict[str, Any] | None:
+        path = run_dir / "result.json"
+        return json.loads(path.read_text()) if path.exists() else None
+
+    return _manifest_points(stability_dir(runs_dir, case_name, tier), result_of)
 
 
 # The acoustic limit -----------------------------------------------------------------------------
@@ -445,7 +468,7 @@ def _line(p: StabilityPoint) -> str:
 
 def summary_table(points: Sequence[StabilityPoint]) -> str:
     """A fixed-width text table of the points for the terminal."""
-    head = ("grid", "point", "class", "error %", "t_fail s", "failure", "wall s", "p-steps")
+    head = ("grid", "point", "class", "error %", "t_fail s", "wall s", "p-steps", "failure")
     rows = [
         (
             p.grid,
@@ -453,17 +476,16 @@ def summary_table(points: Sequence[StabilityPoint]) -> str:
             p.classification,
             "-" if math.isnan(p.error) else f"{100 * p.error:.2f}",
             "-" if math.isnan(p.t_fail) else f"{p.t_fail:.4g}",
-            f"{p.quantity}: {p.cause}" if p.quantity else "",
             f"{p.wall_s:.1f}",
             f"{p.particle_steps:.3g}",
+            f"{p.quantity}: {p.cause}" if p.quantity else "",
         )
         for p in points
     ]
-    # The failure text is long; it goes last and is not padded.
-    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head))]
-    order = (0, 1, 2, 3, 4, 6, 7, 5)
+    # The failure text is long: it comes last and is not padded.
+    widths = [max(len(r[i]) for r in [head, *rows]) for i in range(len(head) - 1)]
     return "\n".join(
-        "  ".join(r[i].ljust(widths[i]) if i != 5 else r[i] for i in order).rstrip()
+        "  ".join([*(c.ljust(w) for c, w in zip(r, widths, strict=False)), r[-1]]).rstrip()
         for r in [head, *rows]
     )
 
@@ -528,7 +550,11 @@ def cmd_stability(args: argparse.Namespace) -> int:
         return 2
     elapsed = time.perf_counter() - t0
     unique = {p.run_dir: p for p in points}.values()
-    out = write_map(points, stability_dir(args.runs, case.name, args.tier) / "map.csv")
+    # The CSV is the folder's whole map (every grid swept into it), as the report draws it.
+    out = write_map(
+        recorded_points(args.runs, case.name, args.tier),
+        stability_dir(args.runs, case.name, args.tier) / "map.csv",
+    )
     print(summary_table(points))
     sentence = limit_sentence(points)
     if sentence:

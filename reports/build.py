@@ -11,7 +11,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from reports.figures import channel_flows, convergence, stratified_column
+from reports.figures import channel_flows, convergence, stability, stratified_column
 from reports.figures.common import table
 
 FIGURE_SECTIONS = {
@@ -63,6 +63,9 @@ def _summary_rows(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
 def build_site(runs_dir: Path, site_dir: Path) -> Path:
     """Write ``site_dir/index.html`` and return its path."""
     runs = load_runs(runs_dir)
+    # stability sweeps have their own section; kept out of the tiers' matrices
+    sweeps = [r for r in runs if stability.is_sweep_run(r)]
+    runs = [r for r in runs if not stability.is_sweep_run(r)]
     by_case: dict[str, dict[str, list[dict[str, Any]]]] = defaultdict(lambda: defaultdict(list))
     for r in runs:
         by_case[r["case"]][r["tier"]].append(r)
@@ -79,6 +82,10 @@ def build_site(runs_dir: Path, site_dir: Path) -> Path:
             body.append(f"<h3>tier {html.escape(tier)}</h3>")
             fn = FIGURE_SECTIONS.get(case)
             body.append(fn(tiers[tier]) if fn else table(_summary_rows(tiers[tier])))
+        case_sweeps = [r for r in sweeps if r["case"] == case]
+        if case_sweeps:
+            body.append("<h3>Stability map</h3>")
+            body.append(stability.section(case_sweeps))
     body.append("<h2>Convergence and cost</h2>")
     body.append(convergence.section(runs_dir))
     page = (

@@ -87,7 +87,15 @@ class Numerics:
     particle counts as having passed through a wall once its centre lies deeper than
     ``wall_penetration_depth_dx`` spacings inside the solid: there it sits on the first ghost
     row, which a particle merely touching the wall line (the dummy walls have no repulsion, so
-    this happens in violent transients) never reaches.
+    this happens in violent transients) never reaches. ``max_energy_growth`` bounds the rise of
+    the total (kinetic + potential + internal) energy above its initial value, as a fraction of
+    ``max(M |g| H, kinetic energy at t = 0)``: a closed, viscous system can only lose energy, so
+    growth is an instability (None for driven flows, where walls or body forces do work).
+    Measured at the smoke tier: stable runs gain at most 4.4e-4 (wall and interface
+    transients: hydrostatic box 2.1e-4, tilted column 2.7e-4, inverted column from rest 4.4e-4;
+    the column at CFL <= 2.25 only 2.3e-5), while acoustically unstable runs keep growing
+    (CFL 3: 1.9e-2 and 2.4e-2 by 4 s). The bound 5e-3 sits ten times above the first group;
+    CFL 2.5 (growth 5e-4 to 2e-3 by 4 s) is left to the accuracy bounds of the stability map.
     """
 
     dx_m: float
@@ -103,6 +111,7 @@ class Numerics:
     max_mach: float = 1.0
     on_wall_penetration: str = "warn"
     wall_penetration_depth_dx: float = 0.5
+    max_energy_growth: float | None = 5.0e-3
 
     def __post_init__(self) -> None:
         positive = {
@@ -124,6 +133,10 @@ class Numerics:
             raise ConfigError(f"delta must lie in [0, 1], got {self.delta}")
         if not 0.0 <= self.skin <= 1.0:
             raise ConfigError(f"skin must lie in [0, 1], got {self.skin}")
+        if self.max_energy_growth is not None and not self.max_energy_growth > 0.0:
+            raise ConfigError(
+                f"max_energy_growth must be > 0 or None, got {self.max_energy_growth}"
+            )
         if self.on_wall_penetration not in WALL_PENETRATION_POLICIES:
             raise ConfigError(
                 f"on_wall_penetration={self.on_wall_penetration!r}; expected one of "

@@ -14,6 +14,12 @@ import numpy as np
 from .config import Numerics, Physics
 from .particles import KIND_FLUID, ParticleSet
 
+# RK4 is stable on the imaginary axis up to |lambda dt| = 2 sqrt(2); the linearised SPH acoustic
+# operator (Wendland C2, h = 2 dx, square lattice) has h max|G(k)| = 1.136, so dt c0 / h must
+# stay below 2.83 / 1.136 = 2.49 (cases/stability.py derives it; measured: stable at 2.25,
+# growing at 2.5).
+RK4_ACOUSTIC_CFL_LIMIT = 2.49
+
 
 @dataclass
 class FailureInfo:
@@ -49,10 +55,11 @@ def likely_cause(physics: Physics, numerics: Numerics, quantity: str, n_penetrat
             "hold them (near-wall density error, e.g. an uncorrected diffusion term "
             "compacting the bottom rows)"
         )
-    if numerics.cfl > 1.5:
+    if numerics.cfl > RK4_ACOUSTIC_CFL_LIMIT - 0.1:
         return (
-            f"time step above the RK4 acoustic stability range (cfl = {numerics.cfl}; "
-            "1.25 is the paper's value)"
+            f"time step above the RK4 acoustic stability range (cfl = {numerics.cfl}; derived "
+            f"limit {RK4_ACOUSTIC_CFL_LIMIT} for Wendland C2 at h = 2 dx, 1.25 is the paper's "
+            "value)"
         )
     if physics.density_diffusion == "molteni":
         return (
@@ -120,11 +127,29 @@ def check_state(
         raise fail(pt, i, "speed |u| (m/s)", speed[i], t, step, physics, numerics, n_penetrated)
 
 
-def conservation(pt: ParticleSet, gravity: tuple[float, float]) -> dict[str, float]:
-    """Mass, momentum, kinetic and potential energy of the fluid particles (per unit width)."""
+def internal_energy(rho: np.ndarray, rho0: np.ndarray, c0: float, gamma: float) -> np.ndarray:
+    """Specific internal energy ``e = int_rho0^rho p / rho'^2 drho'`` of the EOS (J/kg).
+
+    Linear EOS: ``c0^2 (ln(rho/rho0) + rho0/rho - 1)``; Tait (exponent g):
+    ``c0^2/g (r^(g-1)/(g-1) + 1/r - g/(g-1))`` with ``r = rho/rho0``. Zero at rest density,
+    positive either side.
+    """
+    r = rho / rho0
+    if gamma == 1.0:
+        return c0 * c0 * (np.log(r) + 1.0 / r - 1.0)
+    return c0 * c0 / gamma * (r ** (gamma - 1.0) / (gamma - 1.0) + 1.0 / r - gamma / (gamma - 1.0))
+
+
+def conservation(
+    pt: ParticleSet, gravity: tuple[float, float], c0: float = 0.0, gamma: float = 1.0
+) -> dict[str, float]:
+    """Mass, momentum, kinetic, potential and internal energy of the fluid (per unit width)."""
     f = pt.kind == KIND_FLUID
     m, u, v = pt.mass[f], pt.u[f], pt.v[f]
     return {
+        "internal_j_m": float((m * internal_energy(pt.rho[f], pt.rho0[f], c0, gamma)).sum())
+        if c0 > 0
+        else 0.0,
         "mass_kg_m": float(m.sum()),
         "momentum_x": float((m * u).sum()),
         "momentum_y": float((m * v).sum()),
@@ -135,3 +160,43 @@ def conservation(pt: ParticleSet, gravity: tuple[float, float]) -> dict[str, flo
         ),
         "n_fluid": int(f.sum()),
     }
+
+
+class EnergyMonitor:
+    """Stops a run whose total energy rises above its start (see ``Numerics.max_energy_growth``)."""
+
+    def __init__(self, pt: ParticleSet, physics: Physics, numerics: Numerics) -> None:
+        self.physics, self.numerics = physics, numerics
+        f = pt.kind == KIND_FLUID
+        self.e0 = self.total(pt)
+        g = float(np.hypot(*physics.gravity_m_s2))
+        height = float(np.ptp(pt.y[f])) if f.any() else 0.0
+        kinetic = float(0.5 * np.sum(pt.mass[f] * (pt.u[f] ** 2 + pt.v[f] ** 2)))
+        self.scale = max(float(pt.mass[f].sum()) * g * height, kinetic)
+
+    def total(self, pt: ParticleSet) -> float:
+        c = conservation(
+            pt, self.physics.gravity_m_s2, self.numerics.c0_m_s, self.numerics.eos_gamma
+        )
+        return c["kinetic_j_m"] + c["potential_j_m"] + c["internal_j_m"]
+
+    def check(self, pt: ParticleSet, t: float, step: int, n_penetrated: int = 0) -> None:
+        bound = self.numerics.max_energy_growth
+        if bound is None or self.scale <= 0.0:
+            return
+        growth = (self.total(pt) - self.e0) / self.scale
+        if growth > bound:
+            f = np.flatnonzero(pt.kind == KIND_FLUID)
+            dev = np.abs(pt.rho[f] - pt.rho0[f]) / pt.rho0[f]
+            i = int(f[np.argmax(dev)])
+            raise fail(
+                pt,
+                i,
+                "total energy growth (fraction of M g H)",
+                growth,
+                t,
+                step,
+                self.physics,
+                self.numerics,
+                n_penetrated,
+            )

@@ -42,8 +42,16 @@ def apply_weights(weights: list[tuple[np.ndarray, np.ndarray]], field: np.ndarra
     return np.array([float(np.dot(wv, field[idx])) if len(idx) else np.nan for idx, wv in weights])
 
 
-def surface_height(x_gauge: float, x: np.ndarray, y: np.ndarray, vol: np.ndarray, h: float,
-                   y_lo: float, y_hi: float, resolution: float) -> float:
+def surface_height(
+    x_gauge: float,
+    x: np.ndarray,
+    y: np.ndarray,
+    vol: np.ndarray,
+    h: float,
+    y_lo: float,
+    y_hi: float,
+    resolution: float,
+) -> float:
     """Highest y on the vertical line ``x = x_gauge`` where the kernel sum ``sum W V`` is 1/2.
 
     ``sum_j W(|(x, y) - r_j|) V_j`` is about 1 inside a fluid and 1/2 on its free surface

@@ -19,11 +19,22 @@ from typing import Protocol
 import numpy as np
 
 from .config import ConfigError, Numerics, Phase, Physics
-from .diagnostics import FailureInfo, SimulationError, check_state, conservation, fail
+from .diagnostics import (
+    EnergyMonitor,
+    FailureInfo,
+    SimulationError,
+    check_state,
+    conservation,
+    fail,
+)
 from .eos import pressure_array
 from .geometry import Wall, segment_table, signed_distance_many
 from .integrator import RK4Integrator
 from .particles import KIND_FLUID, ParticleSet
+
+# Steps between energy checks: an acoustic instability grows over hundreds of steps, and the
+# check costs a pass over the particles.
+ENERGY_CHECK_EVERY = 10
 
 
 @dataclass
@@ -215,7 +226,9 @@ def simulate(
 
     def sample(now: float) -> None:
         view = ParticleView.of(integ.particles, now, step, num)
-        summary.history.append({"t": now, **conservation(integ.particles, phy.gravity_m_s2)})
+        summary.history.append(
+            {"t": now, **conservation(integ.particles, phy.gravity_m_s2, num.c0_m_s, num.eos_gamma)}
+        )
         for o in observers:
             k = cursor[id(o)]
             ot = np.asarray(o.times, dtype=float)
@@ -229,6 +242,11 @@ def simulate(
 
     try:
         check_state(integ.particles, t, step, phy, num)
+        monitor = (
+            saved["monitor"]
+            if resume_from is not None
+            else EnergyMonitor(integ.particles, phy, num)
+        )
         k_next = int(np.searchsorted(times, t - 1e-12))
         if k_next < len(times) and abs(times[k_next] - t) <= 1e-12:
             sample(t)
@@ -244,6 +262,8 @@ def simulate(
             pt = integ.particles
             summary.particle_steps += pt.n_fluid
             check_state(pt, t, step, phy, num, len(penetrated))
+            if step % ENERGY_CHECK_EVERY == 0:
+                monitor.check(pt, t, step, len(penetrated))
             rebin = integ.neighbours.is_stale(pt.x, pt.y)
             fluid = pt.kind == KIND_FLUID
             xmin, xmax, ymin, ymax = scene.bounds
@@ -322,6 +342,7 @@ def simulate(
                         "t": t,
                         "step": step,
                         "penetrated": penetrated,
+                        "monitor": monitor,
                     },
                 )
                 last_ckpt = time.perf_counter()

@@ -32,6 +32,7 @@ CASE = get_case("stratified-column")
 BASE = {"initial_state": "hydrostatic", "density_diffusion": "incremental_same_phase"}
 GRIDS = {
     "cfl": {"cfl": ["0.5", "3.0", "4.0"], "t_end": ["2.5"]},
+    "start": {"initial_state": ["rest"], "t_end": ["2.5"]},
     "molteni": {"density_diffusion": ["molteni"], "t_end": ["2.5"]},
 }
 
@@ -56,23 +57,25 @@ def test_cfl_half_from_the_hydrostatic_state_is_stable_and_accurate(points):
     assert p.wall_s > 0.0 and p.particle_steps > 0.0
 
 
-def test_cfl_four_is_stopped_by_the_checks_as_beyond_the_acoustic_range(points):
-    p = points[("cfl", "cfl=4.0, t_end=2.5")]
+@pytest.mark.parametrize("cfl", ["3.0", "4.0"])
+def test_cfl_beyond_the_rk4_limit_is_stopped_with_a_clear_message(points, cfl):
+    # Above the linear RK4 limit (2.49) the acoustic modes grow; the energy check (a closed,
+    # viscous system cannot gain energy) stops the run long before the probes drift.
+    p = points[("cfl", f"cfl={cfl}, t_end=2.5")]
     assert p.classification == UNSTABLE
-    assert p.quantity == "|rho - rho0| / rho0"
+    assert p.quantity in ("total energy growth (fraction of M g H)", "|rho - rho0| / rho0")
     assert "acoustic stability range" in p.cause and "acoustic stability range" in p.message
     assert 0.0 < p.t_fail < 0.5
 
 
-def test_cfl_three_runs_to_the_end_but_is_classified_inaccurate(points):
-    # Above the linear RK4 limit (2.49) the acoustic modes grow until the force limiter
-    # (dt = 0.25 sqrt(h / |a|), Eq. 35) cuts the step below the acoustic limit: the run never
-    # trips a check (density deviation stays below 5 %), but the probes are off by 15 %.
-    p = points[("cfl", "cfl=3.0, t_end=2.5")]
+def test_start_from_rest_is_stable_but_inaccurate_on_this_short_window(points):
+    # The settling transient of the p = 0 start is still ringing over [2, 2.5] s at this
+    # coarse tier: measured 6.3 % at P2, above the 3 % bound, with every check passed.
+    p = points[("start", "initial_state=rest, t_end=2.5")]
     assert p.classification == STABLE_INACCURATE
-    assert p.error > 3.0 * p.bound
+    assert p.error > p.bound
     result = json.loads((Path(p.run_dir) / "result.json").read_text())
-    assert result["status"] == "ok" and result["dt_limiters"].get("force", 0) > 0
+    assert result["status"] == "ok"
 
 
 def test_molteni_across_the_interface_is_unstable(points):
@@ -83,7 +86,7 @@ def test_molteni_across_the_interface_is_unstable(points):
 
 
 def test_cfl_brackets_and_the_linear_rk4_limit(points):
-    assert acoustic_limit(points.values()) == (3.0, 4.0)
+    assert acoustic_limit(points.values()) == (0.5, 3.0)
     assert acoustic_limit(points.values(), accurate=True) == (0.5, 3.0)
     # Wendland C2, h = 2 dx: h max|G| = 1.136, so 2 sqrt(2) / 1.136
     assert rk4_acoustic_cfl_limit() == pytest.approx(2.49, abs=0.01)
@@ -159,13 +162,13 @@ def test_classification_rules(result, expected, t_fail, quantity):
 
 def test_map_csv_and_report_section_from_the_result_files(runs, points, tmp_path):
     frame = pd.read_csv(write_map(list(points.values()), tmp_path / "map.csv"))
-    assert len(frame) == 4
+    assert len(frame) == 5
     assert set(frame["classification"]) == {STABLE_ACCURATE, STABLE_INACCURATE, UNSTABLE}
     assert {"cfl", "t_fail", "cause", "wall_s", "particle_steps"} <= set(frame.columns)
     recorded = load_runs(stability_dir(runs, CASE.name, "smoke"))
     assert recorded and all(is_sweep_run(r) for r in recorded)
     page = section(recorded)
-    assert page.count("<svg") == 2  # one map per named grid
+    assert page.count("<svg") == 3  # one map per named grid
     assert "acoustic stability range" in page and "RK4 limit 2.49" in page
     # the same table from the points themselves (the SVGs differ in their date stamp only)
     assert page.split("</svg>")[-1] == section(list(points.values())).split("</svg>")[-1]

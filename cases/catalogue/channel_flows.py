@@ -104,7 +104,13 @@ class ChannelFlow(Case):
             viscous_wall="no_slip",
             gravity_m_s2=(params["body_force"], 0.0),
         )
-        numerics = Numerics(dx_m=dx, c0_m_s=params["c0"], cfl=params["cfl"], delta=params["delta"])
+        numerics = Numerics(
+            dx_m=dx,
+            c0_m_s=params["c0"],
+            cfl=params["cfl"],
+            delta=params["delta"],
+            max_energy_growth=None,
+        )
         margin = 6.0 * dx
         return Scene(
             pt,

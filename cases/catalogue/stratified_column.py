@@ -49,12 +49,16 @@ class StratifiedColumn(Case):
         "density-ratio-100": {"rho_upper": 10.0, "rho_lower": 1000.0},
         "density-ratio-1000": {"rho_upper": 1.0, "rho_lower": 1000.0},
         "tilted-gravity-30": {"gravity_tilt_deg": 30.0, "tank_height": 0.65},
+        # Rayleigh-Taylor from the exact (unstable) equilibrium: the seeded mode is the only
+        # driver. From p = 0 the start-up transient of heavy-over-light gains energy
+        # numerically (about 4e-4 M g H by 0.1 s) and the energy check stops it.
         "inverted": {
             "rho_upper": 2000.0,
             "eta_upper": 0.001,
             "rho_lower": 1000.0,
             "eta_lower": 0.02,
             "interface_perturbation": 0.01,
+            "initial_state": "hydrostatic",
         },
         "c0-x2": {"c0": 40.0},
         "no-diffusion": {"delta": 0.0},

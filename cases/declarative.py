@@ -1,0 +1,1150 @@
+"""Declarative cases: an experiment described by a TOML file instead of a Python class.
+
+``load_case_file(path)`` reads one case file with :mod:`tomllib` (nothing in it is executed) and
+returns a :class:`DeclarativeCase`; ``discover(folder)`` loads every ``*.toml`` of a folder. The
+file is checked completely when it is loaded: every tier, variant and validation-matrix entry is
+resolved once, and the reference CSV files are read. A malformed file raises
+:class:`CaseFileError` (a :class:`cases.case.CaseError`) naming the file, the key and what was
+expected; a reference file that is missing or lacks a mapped column raises
+:class:`CaseFileReferenceError`, which is also a :class:`cases.references.ReferenceDataError`.
+
+Schema
+======
+
+Lengths are in m, times in s, densities in kg/m^3, viscosities in Pa s, speeds in m/s.
+Points are ``[x, y]`` arrays, polygons and polylines arrays of points. Names of phases, regions,
+probes, gauges and references are identifiers (a letter, then letters, digits, ``_``): they
+become parameter keys and CSV column names. Unknown keys are errors everywhere.
+
+Top level
+---------
+``name`` (str, required)            catalogue name, e.g. ``"hydrostatic-tank"``
+``kind`` (str, required)            ``"validation"`` (experiment) or ``"verification"`` (exact)
+``title`` (str, required)           one line for listings and the report
+``still_water_level`` (m)           height of the still water surface; required with wave gauges
+``validation_matrix`` (array of tables of parameter overrides, default ``[{}]``)
+                                    the runs ``validate`` makes, each as ``--set`` values
+
+``[domain]`` (required)
+-----------------------
+``x``, ``y`` (``[min, max]``, m, required)  the box holding the fluid, probes and gauges. The
+    solver's box is this one grown by 6 dx on every side (the 4 ghost layers and a margin), and
+    a fluid particle leaving that is deactivated.
+``tank`` (polygon, m)   convex cross-section of the tank that holds the fluid, for the exact
+    hydrostatic state (initial state ``"hydrostatic"``, metric reference ``"hydrostatic"``).
+    Default: the closed polyline of the only wall, when the file has exactly one wall or bed.
+
+``[gravity]`` (default ``vector`` = the solver's default, ``[0, -9.81]``)
+-------------------------------------------------------------------------
+``vector`` (``[gx, gy]``, m/s^2)   or
+``magnitude`` (m/s^2) with ``tilt_deg`` (deg, default 0): ``g = magnitude (sin a, -cos a)``,
+    i.e. the tilt turns g from -y towards +x. A vector is stored as magnitude and tilt.
+
+``[walls.<name>]``, ``[beds.<name>]``
+-------------------------------------
+``vertices`` (polyline of >= 2 points, m, required)  a ghost-particle wall, walked with the fluid
+    on the left (``solver.geometry.Wall``). Beds (the ground a slide runs on) are walls as well;
+    they are kept apart for the granular friction boundary to come.
+
+``[phases.<name>]`` (at least one; each must be used by a region)
+-----------------------------------------------------------------
+``model`` (str, required)   ``"newtonian"``; other models (granular mu(I), rigid bodies) are
+    rejected as not supported yet
+``rho0`` (kg/m^3 > 0, required), ``eta`` (Pa s >= 0, required)
+
+``[regions.<name>]`` (at least one)
+-----------------------------------
+``phase`` (str, required)       one of the ``[phases]``
+``polygon`` (>= 3 points, m, required), inside the domain. It is filled with the lattice of
+    ``solver.geometry.lattice_points``: points ``((i + 1/2) dx, (j + 1/2) dx)`` inside the
+    polygon and at least dx/2 from every wall. Regions must not overlap.
+``initial_state`` (str, default ``"rest"``)  ``"rest"``: p = 0, rho = rho0, u = 0.
+    ``"hydrostatic"``: the exact weakly-compressible hydrostatic state of all the fluid in
+    ``domain.tank`` (``cases.hydrostatic.TankHydrostatics``, the particle set's mass, one layer
+    per phase, stacked by the area-weighted height of their regions along -g): the particles of
+    this region move along g to their levels in that state (``move_to_levels``) and take the
+    density of its pressure; masses stay rho0 dx^2. Regions must then lie inside the tank.
+
+``[numerics]`` (required)
+-------------------------
+``c0`` (m/s > 0, required); ``cfl``, ``eos_gamma``, ``delta``, ``max_density_deviation``,
+``on_wall_penetration`` (defaults of ``solver.config.Numerics``: 1.25, 1.0, 0.1, 0.1,
+``"warn"``); ``density_diffusion`` (one of ``solver.config.DIFFUSION_FORMS``, default that of
+``Physics``: ``"incremental_same_phase"``); ``viscous_wall`` (``"free_slip"`` (default) or
+``"no_slip"``).
+
+``[tiers.<name>]`` (``smoke`` required: the default tier of ``run`` and of the tests)
+--------------------------------------------------------------------------------------
+``dx`` (m > 0, required), ``t_end`` (s > 0, required), ``description`` (str, default "")
+
+``[outputs]``
+-------------
+``dt`` (s > 0, default 0.01)    sample interval of the probes and gauges
+``snapshot_times`` (array of s, default ``[]``)  particle snapshots (``snapshots.csv``); the
+    final time is always taken too (``particles_final.csv``)
+``gauge_band`` (m > 0, default ``still_water_level``)  a gauge searches its surface within
+    ``still_water_level +- (gauge_band + 4 dx)`` (a kernel support more), every dx/20
+``gauge_phases`` (array of phase names, default all)  the particles a gauge's kernel sum counts
+``[outputs.pressure_probes]``  ``<name> = [x, y]`` (m, inside the domain): Shepard-interpolated
+    pressure (``cases.probes.PressureProbes``), column ``p_<name>_pa`` of ``probes.csv``
+``[outputs.wave_gauges]``      ``<name> = x`` (m, inside the domain): free-surface elevation
+    above the still level (``cases.probes.WaveGauges``), column ``eta_<name>_m`` of
+    ``gauges.csv``
+
+``[references.<name>]`` (``"hydrostatic"`` is reserved)
+-------------------------------------------------------
+A time series read by ``cases.references.load_reference_csv``: ``file`` (str, required; a path
+relative to the TOML file), ``x_col`` (the time column, required), ``y_col`` (the value column,
+required), ``x_scale``, ``y_scale`` (default 1; to s and to Pa or m), ``x_offset``,
+``y_offset`` (default 0, in s and Pa or m, added after scaling: ``t = t_file x_scale +
+x_offset``), ``x_units``, ``y_units``, ``provenance`` (str, default ""). Times must increase.
+
+``[[metrics]]``
+---------------
+``series`` (str, required)      a pressure probe or a wave gauge
+``reference`` (str, required)   a ``[references.<name>]`` table, or ``"hydrostatic"``
+``kind`` (str, required)        with a reference file: ``"rmse"`` (Pa or m), ``"nrmse_range"``,
+    ``"nrmse_max"`` (``cases.metrics``), over the reference's own time range, the model series
+    linearly interpolated at the reference times. With ``"hydrostatic"`` (pressure probes
+    only): ``"relerr_mean"``, ``"relerr_max"`` of |p - p_exact| / |p_exact| over
+    ``[t_start, t_end]`` (``cases.metrics.relative_error_stats``), ``p_exact`` the exact state
+    of ``domain.tank`` (as for the hydrostatic start) sampled with the probe's own weights.
+``t_start`` (s, default 0)      start of the window; only with ``"hydrostatic"``
+``name`` (str, default ``<kind>_<series>_<reference>``)  the metric's key in ``result.json``
+A metric whose window the run did not reach, or whose model values are not finite, is NaN and
+the result's notes say why.
+
+``[variants.<name>]``  parameter overrides (flat keys, below) selected with ``--variant``.
+
+Parameters
+----------
+Every scalar setting is a flat parameter of ``default_parameters()``, so ``--set key=value``,
+variants and the validation matrix can change it: ``dx``, ``t_end`` (from the tier), ``c0``,
+``cfl``, ``eos_gamma``, ``delta``, ``density_diffusion``, ``viscous_wall``,
+``max_density_deviation``, ``on_wall_penetration``, ``gravity`` (magnitude), ``gravity_tilt_deg``,
+``still_water_level`` (when given), ``output_dt``, ``snapshot_times`` (comma-separated on the
+command line), ``gauge_band`` (with gauges), ``rho0_<phase>``, ``eta_<phase>``,
+``initial_state_<region>``. ``input_files_sha256`` (the TOML file and its reference files) is set
+by the loader so that a changed file is never mistaken for an up-to-date run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import re
+import tomllib
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from cases.case import Case, CaseError, CaseOutput, Tier
+from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
+from cases.metrics import nrmse_max, nrmse_range, relative_error_stats, rmse
+from cases.probes import PressureProbes, Snapshots, WaveGauges
+from cases.references import ReferenceCurve, ReferenceDataError, load_reference_csv
+from solver.config import (
+    DIFFUSION_FORMS,
+    VISCOUS_WALLS,
+    WALL_PENETRATION_POLICIES,
+    ConfigError,
+    Numerics,
+    Phase,
+    Physics,
+)
+from solver.geometry import Wall, build_ghosts, lattice_points
+from solver.particles import KIND_FLUID, make_particles
+from solver.simulation import Observer, RunSummary, Scene
+
+HYDROSTATIC = "hydrostatic"
+INITIAL_STATES = ("rest", HYDROSTATIC)
+SUPPORTED_MODELS = ("newtonian",)
+CSV_METRICS: dict[str, Callable[[np.ndarray, np.ndarray], float]] = {
+    "rmse": rmse,
+    "nrmse_range": nrmse_range,
+    "nrmse_max": nrmse_max,
+}
+HYDROSTATIC_METRICS = ("relerr_mean", "relerr_max")
+# The solver's box reaches past the domain by the 4 ghost layers plus a margin, as in the
+# catalogue's Python cases, so ghosts behind a wall on the domain's edge are binned.
+BOUNDS_MARGIN_DX = 6.0
+# Gauge search step (as the standing wave): far below dx, so the surface crossing is resolved.
+GAUGE_RESOLUTION_DX = 1.0 / 20.0
+# Slack for points on the domain or tank boundary (a probe on the wall line is allowed) and for
+# reference times at the ends of the run, which a unit conversion may put a rounding error past.
+GEOMETRY_TOL_M = 1e-9
+TIME_TOL_S = 1e-9
+
+_IDENTIFIER = re.compile(r"[A-Za-z][A-Za-z0-9_]*")
+_CASE_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9_.-]*")
+_REQUIRED = object()
+
+
+class CaseFileError(CaseError):
+    """A case file is malformed: the message names the file, the key and what was expected."""
+
+
+class CaseFileReferenceError(CaseFileError, ReferenceDataError):
+    """A reference file named by a case file is missing or does not hold what it maps."""
+
+
+def _default(cls: type, name: str) -> Any:
+    """The solver's own default of a config field, so the schema never restates it."""
+    return next(f.default for f in fields(cls) if f.name == name)
+
+
+def _describe(value: Any) -> str:
+    kinds = ((bool, "a boolean"), (int | float, "a number"), (str, "a string"), (list, "an array"))
+    if isinstance(value, dict):
+        return "a table"
+    for cls, what in kinds:
+        if isinstance(value, cls):
+            return f"{what} {value!r}"
+    return f"{type(value).__name__} {value!r}"
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+class _Table:
+    """One TOML table being read: each getter marks its key as used, ``close`` rejects the rest."""
+
+    def __init__(self, source: Path, where: str, data: Any) -> None:
+        if not isinstance(data, dict):
+            raise CaseFileError(f"{source}: {where} must be a table, got {_describe(data)}")
+        self.source, self.where, self.data = source, where, data
+        self.used: set[str] = set()
+
+    def key(self, name: str) -> str:
+        return f"{self.where}.{name}" if self.where else name
+
+    def error(self, name: str, expected: str, value: Any) -> CaseFileError:
+        return CaseFileError(
+            f"{self.source}: {self.key(name)} must be {expected}, got {_describe(value)}"
+        )
+
+    def has(self, name: str) -> bool:
+        return name in self.data
+
+    def raw(self, name: str, expected: str, default: Any = _REQUIRED) -> Any:
+        self.used.add(name)
+        if name in self.data:
+            return self.data[name]
+        if default is _REQUIRED:
+            raise CaseFileError(
+                f"{self.source}: missing required key {self.key(name)!r}: expected {expected}"
+            )
+        return default
+
+    def number(
+        self, name: str, unit: str, default: Any = _REQUIRED, *, positive: bool = False
+    ) -> float:
+        expected = f"a finite number{' > 0' if positive else ''} ({unit})"
+        value = self.raw(name, expected, default)
+        if not (_is_number(value) and math.isfinite(value)) or (positive and value <= 0.0):
+            raise self.error(name, expected, value)
+        return float(value)
+
+    def text(self, name: str, default: Any = _REQUIRED, choices: Any = None) -> str:
+        expected = "a string" if choices is None else f"one of {sorted(choices)}"
+        value = self.raw(name, expected, default)
+        if not isinstance(value, str) or (choices is not None and value not in choices):
+            raise self.error(name, expected, value)
+        return value
+
+    def numbers(self, name: str, unit: str, default: Any = _REQUIRED) -> tuple[float, ...]:
+        expected = f"an array of finite numbers ({unit})"
+        value = self.raw(name, expected, default)
+        if not isinstance(value, list | tuple) or not all(
+            _is_number(v) and math.isfinite(v) for v in value
+        ):
+            raise self.error(name, expected, value)
+        return tuple(float(v) for v in value)
+
+    def interval(self, name: str) -> tuple[float, float]:
+        expected = "an array [min, max] of two finite numbers with min < max (m)"
+        value = self.raw(name, expected)
+        if not (isinstance(value, list) and len(value) == 2) or not all(
+            _is_number(v) and math.isfinite(v) for v in value
+        ):
+            raise self.error(name, expected, value)
+        if not value[0] < value[1]:
+            raise self.error(name, expected, value)
+        return float(value[0]), float(value[1])
+
+    def points(self, name: str, least: int, default: Any = _REQUIRED) -> np.ndarray | None:
+        expected = f"an array of at least {least} [x, y] points (m)"
+        value = self.raw(name, expected, default)
+        if value is None:
+            return None
+        ok = isinstance(value, list) and all(
+            isinstance(p, list)
+            and len(p) == 2
+            and all(_is_number(c) and math.isfinite(c) for c in p)
+            for p in value
+        )
+        if not ok or len(value) < least:
+            raise self.error(name, expected, value)
+        return np.array(value, dtype=float)
+
+    def point(self, name: str) -> tuple[float, float]:
+        expected = "an [x, y] pair of finite numbers (m)"
+        value = self.raw(name, expected)
+        if not (isinstance(value, list) and len(value) == 2) or not all(
+            _is_number(c) and math.isfinite(c) for c in value
+        ):
+            raise self.error(name, expected, value)
+        return float(value[0]), float(value[1])
+
+    def sub(self, name: str, required: bool = False) -> _Table | None:
+        value = self.raw(name, "a table", _REQUIRED if required else None)
+        return None if value is None else _Table(self.source, self.key(name), value)
+
+    def named(self, name: str, required: bool = False) -> dict[str, _Table]:
+        """A table of named tables (``[phases.water]``): names checked as identifiers."""
+        table = self.sub(name, required)
+        if table is None:
+            return {}
+        out = {}
+        for item in table.data:
+            table.check_identifier(item)
+            out[item] = _Table(self.source, table.key(item), table.raw(item, "a table"))
+        if required and not out:
+            raise CaseFileError(f"{self.source}: {self.key(name)} must hold at least one table")
+        return out
+
+    def check_identifier(self, item: str) -> None:
+        if not _IDENTIFIER.fullmatch(item):
+            raise CaseFileError(
+                f"{self.source}: {self.key(item)}: the name {item!r} must be an identifier "
+                "(a letter, then letters, digits or _): it becomes a parameter or column name"
+            )
+
+    def close(self) -> None:
+        unknown = [k for k in self.data if k not in self.used]
+        if unknown:
+            raise CaseFileError(
+                f"{self.source}: unknown key {self.key(unknown[0])!r}; expected one of: "
+                f"{', '.join(sorted(self.used)) or '(no keys)'}"
+            )
+
+
+@dataclass(frozen=True)
+class RegionSpec:
+    """A material region: a polygon filled with one phase's particles."""
+
+    name: str
+    phase: int
+    polygon: np.ndarray
+
+
+@dataclass(frozen=True)
+class MetricSpec:
+    """One declared metric: ``kind`` of ``series`` against ``reference`` (file or hydrostatic)."""
+
+    name: str
+    kind: str
+    series: str
+    reference: str
+    t_start: float
+
+
+@dataclass(frozen=True)
+class CaseSpec:
+    """Everything a case file declares, checked; parameters are the flat, overridable part."""
+
+    source: Path
+    name: str
+    kind: str
+    title: str
+    tiers: dict[str, Tier]
+    defaults: dict[str, Any]
+    origins: dict[str, str]  # flat parameter -> the file's key, for messages
+    domain: tuple[float, float, float, float]
+    tank: np.ndarray | None
+    tank_key: str
+    walls: dict[str, Wall]
+    phases: tuple[str, ...]
+    regions: tuple[RegionSpec, ...]
+    probes: dict[str, tuple[float, float]]
+    gauges: dict[str, float]
+    gauge_phases: tuple[int, ...] | None
+    references: dict[str, ReferenceCurve]
+    metrics: tuple[MetricSpec, ...]
+    variants: dict[str, dict[str, Any]]
+    validation_matrix: tuple[dict[str, Any], ...]
+
+
+class DeclarativeCase(Case):
+    """A case read from a TOML file (see the module docstring for the schema)."""
+
+    def __init__(self, spec: CaseSpec) -> None:
+        self.spec = spec
+        self.name = spec.name
+        self.kind = spec.kind
+        self.title = spec.title
+        self.tiers = spec.tiers
+        self.variants = spec.variants
+        self.validation_matrix = spec.validation_matrix
+
+    def default_parameters(self) -> dict[str, Any]:
+        return dict(self.spec.defaults)
+
+    # Checks --------------------------------------------------------------------------------
+    def _fail(self, message: str) -> CaseError:
+        return CaseError(f"{self.spec.source}: {message}")
+
+    def _hydrostatic_metrics(self) -> bool:
+        return any(m.reference == HYDROSTATIC for m in self.spec.metrics)
+
+    def _uses_tank(self, params: Mapping[str, Any]) -> bool:
+        return self._hydrostatic_metrics() or any(
+            params[f"initial_state_{r.name}"] == HYDROSTATIC for r in self.spec.regions
+        )
+
+    def check(self, params: Mapping[str, Any]) -> None:
+        spec = self.spec
+        if params["input_files_sha256"] != spec.defaults["input_files_sha256"]:
+            raise self._fail("input_files_sha256 is set by the loader and cannot be overridden")
+        for region in spec.regions:
+            key = f"initial_state_{region.name}"
+            if params[key] not in INITIAL_STATES:
+                raise self._fail(
+                    f"{key} ({spec.origins[key]}) must be one of {list(INITIAL_STATES)}, "
+                    f"got {params[key]!r}"
+                )
+        for key in [k for k in ("gravity", "output_dt", "gauge_band") if k in params]:
+            if not params[key] > 0.0:
+                raise self._fail(f"{key} ({spec.origins[key]}) must be > 0, got {params[key]}")
+        try:
+            self._physics(params)
+            self._numerics(params)
+            self._phases(params)
+        except ConfigError as err:
+            raise self._fail(str(err)) from err
+        if self._uses_tank(params):
+            self._check_tank()
+
+    def _check_tank(self) -> None:
+        spec = self.spec
+        if spec.tank is None:
+            raise self._fail(
+                "the hydrostatic state (an initial_state or a metric reference) needs "
+                "domain.tank: a convex polygon holding the fluid (it defaults to the only wall "
+                "only when there is exactly one wall or bed)"
+            )
+        if not _is_convex(spec.tank):
+            raise self._fail(f"{spec.tank_key} must be a convex polygon, got {spec.tank.tolist()}")
+        for region in spec.regions:
+            if not np.all(_inside_convex(spec.tank, region.polygon)):
+                raise self._fail(
+                    f"regions.{region.name}.polygon must lie inside {spec.tank_key} for the "
+                    "hydrostatic state, which holds all the fluid in the tank"
+                )
+
+    # Scene ---------------------------------------------------------------------------------
+    @staticmethod
+    def _gravity(params: Mapping[str, Any]) -> tuple[float, float]:
+        # the convention of the stratified column's tilted-gravity variant
+        a = math.radians(params["gravity_tilt_deg"])
+        return params["gravity"] * math.sin(a), -params["gravity"] * math.cos(a)
+
+    def _physics(self, params: Mapping[str, Any]) -> Physics:
+        return Physics(
+            density_diffusion=params["density_diffusion"],
+            viscous_wall=params["viscous_wall"],
+            gravity_m_s2=self._gravity(params),
+        )
+
+    @staticmethod
+    def _numerics(params: Mapping[str, Any]) -> Numerics:
+        return Numerics(
+            dx_m=params["dx"],
+            c0_m_s=params["c0"],
+            cfl=params["cfl"],
+            eos_gamma=params["eos_gamma"],
+            delta=params["delta"],
+            max_density_deviation=params["max_density_deviation"],
+            on_wall_penetration=params["on_wall_penetration"],
+        )
+
+    def _phases(self, params: Mapping[str, Any]) -> list[Phase]:
+        return [Phase(p, params[f"rho0_{p}"], params[f"eta_{p}"]) for p in self.spec.phases]
+
+    def _lattice(self, dx: float, walls: list[Wall]) -> tuple[np.ndarray, np.ndarray]:
+        """Lattice points of every region and the region index of each."""
+        pts, owner = [], []
+        taken: dict[tuple[int, int], str] = {}
+        for k, region in enumerate(self.spec.regions):
+            p = lattice_points(region.polygon, dx, walls)
+            if len(p) == 0:
+                raise self._fail(
+                    f"regions.{region.name} holds no lattice point at dx = {dx} m "
+                    "(points at least dx/2 from the walls): refine dx or enlarge the polygon"
+                )
+            # All regions share one lattice, so equal indices mean the same point twice.
+            cells = set(map(tuple, np.rint(p / dx - 0.5).astype(np.int64).tolist()))
+            clash = next((taken[c] for c in cells if c in taken), None)
+            if clash is not None:
+                raise self._fail(f"regions.{region.name} overlaps regions.{clash}")
+            taken.update(dict.fromkeys(cells, region.name))
+            pts.append(p)
+            owner.append(np.full(len(p), k))
+        return np.concatenate(pts), np.concatenate(owner)
+
+    def _stack_order(self, params: Mapping[str, Any]) -> list[int]:
+        """Phases bottom first, by the area-weighted height of their regions along -g."""
+        g = np.array(self._gravity(params))
+        up = -g / np.linalg.norm(g)
+        weight = np.zeros(len(self.spec.phases))
+        moment = np.zeros(len(self.spec.phases))
+        for region in self.spec.regions:
+            area, centroid = _area_centroid(region.polygon)
+            weight[region.phase] += abs(area)
+            moment[region.phase] += abs(area) * float(centroid @ up)
+        return sorted(range(len(self.spec.phases)), key=lambda k: moment[k] / weight[k])
+
+    def tank_state(
+        self, params: Mapping[str, Any], masses: np.ndarray, compressible: bool = True
+    ) -> TankHydrostatics:
+        """Exact hydrostatic state of ``masses`` (kg/m per phase index) in ``domain.tank``."""
+        layers = [
+            Layer(params[f"rho0_{self.spec.phases[k]}"], float(masses[k]))
+            for k in self._stack_order(params)
+            if masses[k] > 0.0
+        ]
+        try:
+            return TankHydrostatics(
+                self.spec.tank,
+                layers,
+                self._gravity(params),
+                params["c0"] if compressible else math.inf,
+                params["eos_gamma"],
+            )
+        except ValueError as err:  # brentq: no level of the tank holds the mass
+            raise self._fail(
+                f"no hydrostatic level in {self.spec.tank_key} holds the fluid's mass ({err}); "
+                "the fluid must fit below the tank's top"
+            ) from err
+
+    def build(self, params: Mapping[str, Any]) -> Scene:
+        spec, dx = self.spec, params["dx"]
+        walls = list(spec.walls.values())
+        ghosts = build_ghosts(walls, dx)
+        pts, owner = self._lattice(dx, walls)
+        region_phase = np.array([r.phase for r in spec.regions])
+        phase = region_phase[owner]
+        phases = self._phases(params)
+        rho0 = np.array([p.rho0_kg_m3 for p in phases])
+        eta = np.array([p.eta_pa_s for p in phases])
+        starts = [params[f"initial_state_{r.name}"] for r in spec.regions]
+        hydro = np.array([s == HYDROSTATIC for s in starts])[owner]
+        rho_init = None
+        if hydro.any():
+            # As the slope basin: both states hold the particle set's mass (rho0 dx^2 each),
+            # the incompressible one placing the lattice, so no particle piles onto the surface.
+            masses = np.bincount(phase, minlength=len(phases)) * rho0 * dx * dx
+            exact = self.tank_state(params, masses)
+            moved = move_to_levels(pts, self.tank_state(params, masses, False), exact)
+            pts = np.where(hydro[:, None], moved, pts)
+            rho_init = np.where(hydro, exact.density(pts, rho0[phase]), rho0[phase])
+        particles = make_particles(
+            pts, phase, rho0, eta, dx, ghosts.positions, ghosts.normals, rho_init=rho_init
+        )
+        margin = BOUNDS_MARGIN_DX * dx
+        x0, x1, y0, y1 = spec.domain
+        return Scene(
+            particles,
+            self._physics(params),
+            self._numerics(params),
+            walls,
+            (x0 - margin, x1 + margin, y0 - margin, y1 + margin),
+            phases,
+            name=self.name,
+        )
+
+    # Observers and metrics -----------------------------------------------------------------
+    def _exact_for_scene(self, params: Mapping[str, Any], scene: Scene) -> TankHydrostatics:
+        pt = scene.particles
+        fluid = pt.kind == KIND_FLUID
+        masses = np.bincount(
+            pt.phase[fluid], weights=pt.mass[fluid], minlength=len(self.spec.phases)
+        )
+        return self.tank_state(params, masses)
+
+    def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
+        spec = self.spec
+        n = int(round(params["t_end"] / params["output_dt"]))
+        times = np.linspace(0.0, n * params["output_dt"], n + 1)
+        found: list[Observer] = []
+        if spec.probes:
+            exact = self._exact_for_scene(params, scene) if self._hydrostatic_metrics() else None
+            found.append(PressureProbes(spec.probes, times, exact.pressure if exact else None))
+        if spec.gauges:
+            level, reach = params["still_water_level"], params["gauge_band"] + 4.0 * params["dx"]
+            found.append(
+                WaveGauges(
+                    spec.gauges,
+                    times,
+                    level,
+                    (level - reach, level + reach),
+                    GAUGE_RESOLUTION_DX * params["dx"],
+                    spec.gauge_phases,
+                )
+            )
+        snap = [t for t in params["snapshot_times"] if 0.0 <= t < params["t_end"]]
+        found.append(Snapshots(np.union1d(snap, [params["t_end"]])))
+        return found
+
+    def evaluate(
+        self,
+        params: Mapping[str, Any],
+        scene: Scene,
+        observers: list[Observer],
+        summary: RunSummary,
+    ) -> CaseOutput:
+        spec = self.spec
+        tables: dict[str, pd.DataFrame] = {}
+        series: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray | None]] = {}
+        snaps: Snapshots | None = None
+        for obs in observers:
+            if isinstance(obs, PressureProbes):
+                frame = tables["probes"] = obs.frame()
+                for name in obs.names:
+                    ref = frame.get(f"p_ref_{name}_pa")
+                    series[name] = (
+                        frame["t_s"].to_numpy(),
+                        frame[f"p_{name}_pa"].to_numpy(),
+                        None if ref is None else ref.to_numpy(),
+                    )
+            elif isinstance(obs, WaveGauges):
+                frame = tables["gauges"] = obs.frame()
+                for name in obs.names:
+                    series[name] = (
+                        frame["t_s"].to_numpy(),
+                        frame[f"eta_{name}_m"].to_numpy(),
+                        None,
+                    )
+            elif isinstance(obs, Snapshots):
+                snaps = obs
+        metrics: dict[str, float] = {}
+        notes: list[str] = []
+        for metric in spec.metrics:
+            metrics[metric.name] = self._score(params, metric, *series[metric.series], notes)
+        exact = self._exact_for_scene(params, scene) if self._hydrostatic_metrics() else None
+        if snaps is not None and snaps.frames:
+            last = snaps.last().assign(t_s=max(snaps.frames))
+            if exact is not None:
+                last = last.assign(p_exact_pa=exact.pressure(last[["x_m", "y_m"]].to_numpy()))
+            tables["particles_final"] = last
+            if len(params["snapshot_times"]):
+                tables["snapshots"] = pd.concat(
+                    [f.assign(t_s=t) for t, f in sorted(snaps.frames.items())], ignore_index=True
+                )
+        if summary.history:
+            h0, h1 = summary.history[0], summary.history[-1]
+            metrics["mass_rel_change"] = (h1["mass_kg_m"] - h0["mass_kg_m"]) / h0["mass_kg_m"]
+            metrics["max_density_deviation"] = max(
+                h["max_density_deviation"] for h in summary.history
+            )
+            tables["diagnostics"] = pd.DataFrame(summary.history)
+        metrics["n_wall_penetrations"] = float(summary.n_penetrated)
+        metrics["n_deactivated"] = float(summary.n_deactivated)
+        metrics["min_wall_distance_dx"] = summary.min_wall_distance / params["dx"]
+        reference: dict[str, Any] = {
+            "kind": f"declared in the case file {spec.source.name}",
+            "case_file": str(spec.source),
+            "probe_points_m": spec.probes,
+            "gauge_x_m": spec.gauges,
+            "files": {
+                name: {
+                    "file": str(curve.source),
+                    "provenance": curve.provenance,
+                    "columns": [curve.x_col, curve.y_col],
+                    "units": [curve.x_units, curve.y_units],
+                    "t_range_s": [float(curve.x[0]), float(curve.x[-1])],
+                }
+                for name, curve in spec.references.items()
+            },
+        }
+        if exact is not None:
+            probe_xy = np.array(list(spec.probes.values()))
+            reference[HYDROSTATIC] = {
+                "kind": "exact weakly-compressible hydrostatic state of the particle set's mass "
+                f"in {spec.tank_key}, Shepard-sampled like the probes",
+                "surface_level_m": exact.surface_level,
+                "interface_levels_m": exact.interface_levels,
+                "consistent_pa": dict(
+                    zip(spec.probes, exact.pressure(probe_xy).tolist(), strict=True)
+                ),
+            }
+        return CaseOutput(metrics=metrics, tables=tables, reference=reference, notes=notes)
+
+    def _score(
+        self,
+        params: Mapping[str, Any],
+        metric: MetricSpec,
+        t: np.ndarray,
+        value: np.ndarray,
+        sampled_exact: np.ndarray | None,
+        notes: list[str],
+    ) -> float:
+        """One metric, or NaN with a note when the run does not provide what it needs."""
+        try:
+            if metric.reference == HYDROSTATIC:
+                stats = relative_error_stats(
+                    t, value, sampled_exact, (metric.t_start, params["t_end"])
+                )
+                return stats.mean if metric.kind == "relerr_mean" else stats.max
+            curve = self.spec.references[metric.reference]
+            if len(t) < 2 or curve.x[0] < t[0] - TIME_TOL_S or curve.x[-1] > t[-1] + TIME_TOL_S:
+                reached = float(t[-1]) if len(t) else 0.0
+                raise ValueError(
+                    f"the reference spans t in [{curve.x[0]:g}, {curve.x[-1]:g}] s, the model "
+                    f"series [0, {reached:g}] s"
+                )
+            return CSV_METRICS[metric.kind](np.interp(curve.x, t, value), curve.y)
+        except ValueError as err:
+            notes.append(f"metric {metric.name} is NaN: {err}")
+            return math.nan
+
+
+# Geometry helpers ----------------------------------------------------------------------------
+def _signed_turns(poly: np.ndarray) -> np.ndarray:
+    edges = np.roll(poly, -1, axis=0) - poly
+    following = np.roll(edges, -1, axis=0)
+    return edges[:, 0] * following[:, 1] - edges[:, 1] * following[:, 0]
+
+
+def _is_convex(poly: np.ndarray) -> bool:
+    """Every turn of the closed polygon has the same sense (straight corners allowed)."""
+    turns = _signed_turns(poly)
+    return bool(np.any(turns != 0.0) and (np.all(turns >= 0.0) or np.all(turns <= 0.0)))
+
+
+def _inside_convex(poly: np.ndarray, pts: np.ndarray) -> np.ndarray:
+    """Points on or inside a convex polygon of either orientation."""
+    sense = 1.0 if _area_centroid(poly)[0] > 0.0 else -1.0
+    a = poly
+    edge = np.roll(poly, -1, axis=0) - a
+    rel = pts[:, None, :] - a[None, :, :]
+    cross = edge[None, :, 0] * rel[:, :, 1] - edge[None, :, 1] * rel[:, :, 0]
+    return np.all(sense * cross >= -GEOMETRY_TOL_M * np.hypot(*edge.T), axis=1)
+
+
+def _area_centroid(poly: np.ndarray) -> tuple[float, np.ndarray]:
+    """Signed area (positive counter-clockwise) and centroid of a simple polygon (shoelace)."""
+    x, y = poly[:, 0], poly[:, 1]
+    xn, yn = np.roll(x, -1), np.roll(y, -1)
+    cross = x * yn - xn * y
+    area = 0.5 * float(cross.sum())
+    centroid = np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)
+    return area, centroid
+
+
+# Loading -------------------------------------------------------------------------------------
+def _coerce(source: Path, key: str, name: str, value: Any, defaults: Mapping[str, Any]) -> Any:
+    """An override from the file, checked against the type of the parameter's default."""
+    if name not in defaults:
+        raise CaseFileError(
+            f"{source}: {key}: unknown parameter {name!r}; expected one of: "
+            f"{', '.join(sorted(defaults))}"
+        )
+    default = defaults[name]
+    if isinstance(default, float) and _is_number(value) and math.isfinite(value):
+        return float(value)
+    if isinstance(default, str) and isinstance(value, str):
+        return value
+    if isinstance(default, tuple) and isinstance(value, list) and all(map(_is_number, value)):
+        return tuple(float(v) for v in value)
+    kind = {float: "a finite number", str: "a string", tuple: "an array of numbers"}
+    raise CaseFileError(
+        f"{source}: {key}.{name} must be {kind[type(default)]} like its default "
+        f"{default!r}, got {_describe(value)}"
+    )
+
+
+def _domain_text(domain: tuple[float, float, float, float]) -> str:
+    x0, x1, y0, y1 = domain
+    return f"x in [{x0:g}, {x1:g}], y in [{y0:g}, {y1:g}] m"
+
+
+def _in_domain(domain: tuple[float, float, float, float], x: float, y: float | None) -> bool:
+    x0, x1, y0, y1 = domain
+    inside_x = x0 - GEOMETRY_TOL_M <= x <= x1 + GEOMETRY_TOL_M
+    return inside_x and (y is None or y0 - GEOMETRY_TOL_M <= y <= y1 + GEOMETRY_TOL_M)
+
+
+def _read_reference(source: Path, table: _Table) -> ReferenceCurve:
+    text = table.text("file")
+    path = (source.parent / text).resolve()
+    kwargs = {
+        "x_col": table.text("x_col"),
+        "y_col": table.text("y_col"),
+        "x_scale": table.number("x_scale", "file x unit to s", 1.0),
+        "y_scale": table.number("y_scale", "file y unit to Pa or m", 1.0),
+        "x_offset": table.number("x_offset", "s", 0.0),
+        "y_offset": table.number("y_offset", "Pa or m", 0.0),
+        "x_units": table.text("x_units", "s"),
+        "y_units": table.text("y_units", ""),
+        "provenance": table.text("provenance", ""),
+    }
+    table.close()
+    for scale in ("x_scale", "y_scale"):
+        if kwargs[scale] == 0.0:
+            raise table.error(scale, "a non-zero number", 0.0)
+    try:
+        curve = load_reference_csv(path, **kwargs)
+    except ReferenceDataError as err:
+        raise CaseFileReferenceError(
+            f"{source}: {table.where} (file = {text!r}, x_col = {kwargs['x_col']!r}, "
+            f"y_col = {kwargs['y_col']!r}): {err}"
+        ) from err
+    if np.any(np.diff(curve.x) <= 0.0):
+        raise CaseFileReferenceError(
+            f"{source}: {table.key('x_col')}: the times in column {kwargs['x_col']!r} of {path} "
+            "must increase strictly; expected a time series"
+        )
+    return curve
+
+
+def _read_metrics(
+    source: Path,
+    entries: Any,
+    probes: Mapping[str, Any],
+    gauges: Mapping[str, Any],
+    references: Mapping[str, ReferenceCurve],
+) -> tuple[MetricSpec, ...]:
+    if not isinstance(entries, list):
+        raise CaseFileError(
+            f"{source}: metrics must be an array of tables ([[metrics]]), got {_describe(entries)}"
+        )
+    out: list[MetricSpec] = []
+    for k, entry in enumerate(entries):
+        t = _Table(source, f"metrics[{k}]", entry)
+        series = t.text("series", choices=[*probes, *gauges])
+        reference = t.text("reference", choices=[*references, HYDROSTATIC])
+        if reference == HYDROSTATIC:
+            if series not in probes:
+                raise t.error("series", "a pressure probe for reference = 'hydrostatic'", series)
+            kind = t.text("kind", choices=HYDROSTATIC_METRICS)
+            t_start = t.number("t_start", "s", 0.0)
+        else:
+            kind = t.text("kind", choices=CSV_METRICS)
+            t_start = 0.0
+            # The normalised errors are undefined for a flat or zero reference: say so now.
+            try:
+                CSV_METRICS[kind](references[reference].y, references[reference].y)
+            except ValueError as err:
+                raise CaseFileError(
+                    f"{source}: {t.key('kind')} = {kind!r} cannot be computed against "
+                    f"references.{reference}: {err}"
+                ) from None
+        name = t.text("name", f"{kind}_{series}_{reference}")
+        t.close()
+        if any(m.name == name for m in out):
+            raise t.error("name", "unique among the metrics", name)
+        out.append(MetricSpec(name, kind, series, reference, t_start))
+    return tuple(out)
+
+
+class _Parameters:
+    """The flat parameters being collected, with the file key each came from (for messages)."""
+
+    def __init__(self) -> None:
+        self.defaults: dict[str, Any] = {}
+        self.origins: dict[str, str] = {}
+
+    def add(self, flat: str, key: str, value: Any) -> None:
+        self.defaults[flat], self.origins[flat] = value, key
+
+
+def _read_gravity(top: _Table, params: _Parameters) -> None:
+    grav = top.sub("gravity")
+    if grav is None or grav.has("vector"):
+        if grav is not None and (grav.has("magnitude") or grav.has("tilt_deg")):
+            raise CaseFileError(
+                f"{top.source}: gravity: give either vector or magnitude (with tilt_deg), not both"
+            )
+        gx, gy = _default(Physics, "gravity_m_s2") if grav is None else grav.point("vector")
+        magnitude, tilt = math.hypot(gx, gy), math.degrees(math.atan2(gx, -gy))
+        if magnitude == 0.0:
+            raise grav.error("vector", "a non-zero vector (m/s^2)", [gx, gy])
+        keys = ("gravity.vector", "gravity.vector")
+    else:
+        magnitude = grav.number("magnitude", "m/s^2", positive=True)
+        tilt = grav.number("tilt_deg", "deg", 0.0)
+        keys = ("gravity.magnitude", "gravity.tilt_deg")
+    if grav is not None:
+        grav.close()
+    params.add("gravity", keys[0], magnitude)
+    params.add("gravity_tilt_deg", keys[1], tilt)
+
+
+def _read_walls(top: _Table) -> tuple[dict[str, Wall], dict[str, str]]:
+    """Walls and beds by name, and the file key of each one's vertices."""
+    walls: dict[str, Wall] = {}
+    keys: dict[str, str] = {}
+    for group in ("walls", "beds"):
+        for name, table in top.named(group).items():
+            if name in walls:
+                raise CaseFileError(
+                    f"{top.source}: {table.where}: the name is used by {keys[name]}"
+                )
+            keys[name] = table.key("vertices")
+            vertices = table.points("vertices", 2)
+            table.close()
+            try:
+                walls[name] = Wall(vertices)
+            except ConfigError as err:
+                raise CaseFileError(f"{top.source}: {keys[name]}: {err}") from None
+    return walls, keys
+
+
+def _read_materials(
+    top: _Table, domain: tuple[float, float, float, float], params: _Parameters
+) -> tuple[list[str], list[RegionSpec]]:
+    phases: list[str] = []
+    for name, table in top.named("phases", required=True).items():
+        model = table.text("model")
+        if model not in SUPPORTED_MODELS:
+            raise CaseFileError(
+                f"{top.source}: {table.key('model')} = {model!r} is not supported yet: the "
+                'solver has Newtonian fluids only (model = "newtonian" with rho0 and eta); '
+                "granular mu(I) phases and rigid bodies come later"
+            )
+        params.add(f"rho0_{name}", table.key("rho0"), table.number("rho0", "kg/m^3", positive=True))
+        eta = table.number("eta", "Pa s")
+        if eta < 0.0:
+            raise table.error("eta", "a viscosity >= 0 (Pa s)", eta)
+        params.add(f"eta_{name}", table.key("eta"), eta)
+        table.close()
+        phases.append(name)
+    regions: list[RegionSpec] = []
+    for name, table in top.named("regions", required=True).items():
+        phase = table.text("phase", choices=phases)
+        polygon = table.points("polygon", 3)
+        if not all(_in_domain(domain, x, y) for x, y in polygon):
+            where = f"inside the domain ({_domain_text(domain)})"
+            raise table.error("polygon", where, polygon.tolist())
+        if _area_centroid(polygon)[0] == 0.0:
+            raise table.error("polygon", "a polygon of non-zero area", polygon.tolist())
+        state = table.text("initial_state", "rest", choices=INITIAL_STATES)
+        table.close()
+        params.add(f"initial_state_{name}", table.key("initial_state"), state)
+        regions.append(RegionSpec(name, phases.index(phase), polygon))
+    unused = [p for k, p in enumerate(phases) if all(r.phase != k for r in regions)]
+    if unused:
+        raise CaseFileError(f"{top.source}: phases.{unused[0]} is declared but no region uses it")
+    return phases, regions
+
+
+def _read_numerics(top: _Table, params: _Parameters) -> dict[str, Tier]:
+    """The [numerics] settings and the tiers (whose first one gives the default dx, t_end)."""
+    num = top.sub("numerics", required=True)
+    params.add("c0", "numerics.c0", num.number("c0", "m/s", positive=True))
+    for key in ("cfl", "eos_gamma", "delta", "max_density_deviation"):
+        params.add(key, f"numerics.{key}", num.number(key, "-", _default(Numerics, key)))
+    for key, cls, choices in (
+        ("density_diffusion", Physics, DIFFUSION_FORMS),
+        ("viscous_wall", Physics, VISCOUS_WALLS),
+        ("on_wall_penetration", Numerics, WALL_PENETRATION_POLICIES),
+    ):
+        params.add(key, f"numerics.{key}", num.text(key, _default(cls, key), choices))
+    num.close()
+    tiers: dict[str, Tier] = {}
+    for name, table in top.named("tiers", required=True).items():
+        tiers[name] = Tier(
+            table.number("dx", "m", positive=True),
+            table.number("t_end", "s", positive=True),
+            table.text("description", ""),
+        )
+        table.close()
+    if "smoke" not in tiers:
+        raise CaseFileError(
+            f"{top.source}: tiers.smoke is missing: every case needs a smoke tier (the "
+            "default of run and of the tests)"
+        )
+    first = next(iter(tiers.values()))
+    params.add("dx", "tiers.<tier>.dx", first.dx_m)
+    params.add("t_end", "tiers.<tier>.t_end", first.t_end_s)
+    return tiers
+
+
+def _read_outputs(
+    top: _Table,
+    domain: tuple[float, float, float, float],
+    phases: list[str],
+    params: _Parameters,
+) -> tuple[dict[str, tuple[float, float]], dict[str, float], tuple[int, ...] | None]:
+    """Probes, gauges and the phases the gauges count."""
+    out = top.sub("outputs") or _Table(top.source, "outputs", {})
+    params.add("output_dt", "outputs.dt", out.number("dt", "s", 0.01, positive=True))
+    params.add("snapshot_times", "outputs.snapshot_times", out.numbers("snapshot_times", "s", []))
+    inside = f"inside the domain ({_domain_text(domain)})"
+    probes: dict[str, tuple[float, float]] = {}
+    ptab = out.sub("pressure_probes")
+    for name in ptab.data if ptab else ():
+        ptab.check_identifier(name)
+        probes[name] = ptab.point(name)
+        if not _in_domain(domain, *probes[name]):
+            raise ptab.error(name, f"a point {inside}", ptab.data[name])
+    gauges: dict[str, float] = {}
+    gtab = out.sub("wave_gauges")
+    for name in gtab.data if gtab else ():
+        gtab.check_identifier(name)
+        if name in probes:
+            raise CaseFileError(f"{top.source}: {gtab.key(name)}: the name is used by a probe")
+        gauges[name] = gtab.number(name, "m")
+        if not _in_domain(domain, gauges[name], None):
+            raise gtab.error(name, f"an x {inside}", gauges[name])
+    gauge_phases = None
+    if gauges:
+        if "still_water_level" not in params.defaults:
+            raise CaseFileError(
+                f"{top.source}: missing required key 'still_water_level': expected the height "
+                "of the still water surface (m), which outputs.wave_gauges measure from"
+            )
+        band = out.number("gauge_band", "m", params.defaults["still_water_level"], positive=True)
+        params.add("gauge_band", "outputs.gauge_band", band)
+        if out.has("gauge_phases"):
+            names = out.raw("gauge_phases", "an array of phase names")
+            if not isinstance(names, list) or not names or any(n not in phases for n in names):
+                raise out.error("gauge_phases", f"an array of phases from {phases}", names)
+            gauge_phases = tuple(phases.index(n) for n in names)
+    out.close()
+    return probes, gauges, gauge_phases
+
+
+def _read_overrides(
+    top: _Table, defaults: Mapping[str, Any]
+) -> tuple[dict[str, dict[str, Any]], tuple[dict[str, Any], ...]]:
+    """The variants and the validation matrix, each value checked against its parameter."""
+    variants: dict[str, dict[str, Any]] = {}
+    vtab = top.sub("variants")
+    for name in vtab.data if vtab else ():
+        table = _Table(top.source, vtab.key(name), vtab.raw(name, "a table"))
+        variants[name] = {
+            k: _coerce(top.source, table.where, k, v, defaults) for k, v in table.data.items()
+        }
+    raw = top.raw("validation_matrix", "an array of tables", [{}])
+    if not isinstance(raw, list) or not all(isinstance(e, dict) for e in raw):
+        raise top.error("validation_matrix", "an array of tables", raw)
+    matrix = tuple(
+        {k: _coerce(top.source, f"validation_matrix[{i}]", k, v, defaults) for k, v in e.items()}
+        for i, e in enumerate(raw)
+    )
+    return variants, matrix
+
+
+def _read_spec(source: Path) -> CaseSpec:
+    try:
+        blob = source.read_bytes()
+    except OSError as err:
+        raise CaseFileError(f"{source}: cannot read the case file ({err})") from None
+    try:
+        data = tomllib.loads(blob.decode("utf-8"))
+    except (UnicodeDecodeError, tomllib.TOMLDecodeError) as err:
+        raise CaseFileError(f"{source}: not a valid UTF-8 TOML file ({err})") from None
+    top = _Table(source, "", data)
+    name = top.text("name")
+    if not _CASE_NAME.fullmatch(name):
+        raise top.error("name", "a name of letters, digits, '.', '_' or '-'", name)
+    kind = top.text("kind", choices=("validation", "verification"))
+    title = top.text("title")
+    params = _Parameters()
+    dom = top.sub("domain", required=True)
+    domain = (*dom.interval("x"), *dom.interval("y"))
+    tank = dom.points("tank", 3, None)
+    dom.close()
+    _read_gravity(top, params)
+    if top.has("still_water_level"):
+        level = top.number("still_water_level", "m")
+        params.add("still_water_level", "still_water_level", level)
+    walls, wall_keys = _read_walls(top)
+    tank_key = "domain.tank"
+    if tank is None and len(walls) == 1:
+        ((wall_name, wall),) = walls.items()
+        tank, tank_key = wall.vertices, f"{wall_keys[wall_name]} (closed: the default domain.tank)"
+    phases, regions = _read_materials(top, domain, params)
+    tiers = _read_numerics(top, params)
+    probes, gauges, gauge_phases = _read_outputs(top, domain, phases, params)
+    references: dict[str, ReferenceCurve] = {}
+    for ref_name, table in top.named("references").items():
+        if ref_name == HYDROSTATIC:
+            raise CaseFileError(f"{source}: {table.where}: the name 'hydrostatic' is reserved")
+        references[ref_name] = _read_reference(source, table)
+    metrics = _read_metrics(
+        source, top.raw("metrics", "[[metrics]] tables", []), probes, gauges, references
+    )
+    digest = hashlib.sha256(blob)
+    for curve in references.values():
+        digest.update(curve.source.read_bytes())
+    params.add("input_files_sha256", "(the loader)", digest.hexdigest()[:16])
+    variants, matrix = _read_overrides(top, params.defaults)
+    top.close()
+    return CaseSpec(
+        source=source,
+        name=name,
+        kind=kind,
+        title=title,
+        tiers=tiers,
+        defaults=params.defaults,
+        origins=params.origins,
+        domain=domain,
+        tank=tank,
+        tank_key=tank_key,
+        walls=walls,
+        phases=tuple(phases),
+        regions=tuple(regions),
+        probes=probes,
+        gauges=gauges,
+        gauge_phases=gauge_phases,
+        references=references,
+        metrics=metrics,
+        variants=variants,
+        validation_matrix=matrix,
+    )
+
+
+def load_case_file(path: str | Path) -> DeclarativeCase:
+    """The case a TOML file declares, checked at every tier, variant and matrix entry."""
+    source = Path(path).resolve()
+    case = DeclarativeCase(_read_spec(source))
+    # Resolving runs the parameter checks, so a bad combination fails now, not mid-validate.
+    checks: list[tuple[str, dict[str, Any]]] = [(f"tiers.{t}", {"tier": t}) for t in case.tiers]
+    checks += [(f"variants.{v}", {"variant": v}) for v in case.variants]
+    checks += [
+        (f"validation_matrix[{k}]", {"sets": {key: _as_set(v) for key, v in entry.items()}})
+        for k, entry in enumerate(case.validation_matrix)
+    ]
+    for key, kwargs in checks:
+        try:
+            case.resolve(**kwargs)
+        except CaseError as err:
+            message = str(err).removeprefix(f"{source}: ")
+            raise CaseFileError(f"{source}: {key}: {message}") from err
+    return case
+
+
+def _as_set(value: Any) -> str:
+    """A matrix value as the ``--set`` text that ``validate`` passes on."""
+    return ",".join(map(str, value)) if isinstance(value, tuple) else str(value)
+
+
+def discover(directory: str | Path) -> list[DeclarativeCase]:
+    """Every case file (``*.toml``) of a folder, in name order; case names must be unique."""
+    cases: dict[str, DeclarativeCase] = {}
+    for path in sorted(Path(directory).glob("*.toml")):
+        case = load_case_file(path)
+        if case.name in cases:
+            raise CaseFileError(
+                f"{path}: name {case.name!r} is already used by {cases[case.name].spec.source}"
+            )
+        cases[case.name] = case
+    return list(cases.values())
