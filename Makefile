@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 TIER ?= standard
 
-.PHONY: venv test validate report bench lint list clean
+.PHONY: venv test validate check report bench lint list clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
@@ -20,6 +20,12 @@ test: $(STAMP)
 
 validate: $(STAMP)
 	$(BIN)/landslide-vv validate --tier $(TIER)
+	@if [ "$(TIER)" != "smoke" ]; then $(BIN)/landslide-vv validate --tier smoke --no-report --quiet; fi
+
+# regression gate: smoke self-references and experiment thresholds (exit 1 on a regression)
+check: $(STAMP)
+	$(BIN)/landslide-vv check --tier smoke
+	$(BIN)/landslide-vv check --tier $(TIER)
 
 report: $(STAMP)
 	$(BIN)/landslide-vv report

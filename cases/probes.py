@@ -127,3 +127,35 @@ class WaveGauges:
         data = {"t_s": np.array(self.t)}
         data.update({f"eta_{n}_m": eta[:, k] for k, n in enumerate(self.names)})
         return pd.DataFrame(data)
+
+
+class ModeAmplitude:
+    """Lagrangian amplitude of one horizontal mode of the vertical displacement.
+
+    ``A(t) = sum_j m_j (y_j(t) - y_j(0)) cos(k x_j(0)) / sum_j m_j cos^2(k x_j(0))``: in the
+    linear regime it is proportional to the interface amplitude of that mode, while motions
+    uniform in x (the start-up compression) project to zero over whole periods.
+    """
+
+    def __init__(self, k: float, times: np.ndarray) -> None:
+        self.k = k
+        self.times = np.asarray(times, dtype=float)
+        self.t: list[float] = []
+        self.a: list[float] = []
+        self._ref: pd.DataFrame | None = None
+
+    def __call__(self, view: ParticleView) -> None:
+        now = pd.DataFrame({"y": view.y, "m": view.mass}, index=view.ids)
+        if self._ref is None:
+            self._ref = pd.DataFrame({"x0": view.x, "y0": view.y}, index=view.ids)
+        ref = self._ref.loc[self._ref.index.intersection(now.index)]
+        cur = now.loc[ref.index]
+        c = np.cos(self.k * ref["x0"].to_numpy())
+        m = cur["m"].to_numpy()
+        self.t.append(view.t)
+        self.a.append(
+            float(np.sum(m * (cur["y"].to_numpy() - ref["y0"].to_numpy()) * c) / np.sum(m * c * c))
+        )
+
+    def frame(self) -> pd.DataFrame:
+        return pd.DataFrame({"t_s": self.t, "mode_amplitude_m": self.a})

@@ -100,3 +100,16 @@ def test_density_ratio_1000_with_one_c0_fails_loudly_not_silently(tmp_path):
     res = run_case(CASE, params, tmp_path / "dr1000", tier="smoke", progress=False)
     assert res["status"] == "unstable"
     assert "|rho - rho0| / rho0" in res["failure"] and "at particle" in res["failure"]
+
+
+def test_rayleigh_taylor_mode_grows_at_a_measured_fraction_of_theory(tmp_path):
+    # The seeded mode cos(2 pi x / W) of the inverted column grows from rest as
+    # C (cosh(s t) - 1). Measured s = 3.35 /s at dx = 0.01 m and 3.65 /s at 0.005 m against
+    # sqrt(A g k) = 5.85 /s (finite depth 5.76 /s), the same with other diffusion forms, c0 or
+    # viscosities: a 38-43 % shortfall that refinement does not remove (open finding, not a
+    # tolerance). The band [0.45, 0.8] of theory pins the measured behaviour.
+    params = CASE.resolve("standard", variant="inverted", sets={"t_end": "0.4"})
+    res = run_case(CASE, params, tmp_path / "rt", tier="standard", progress=False)
+    m = res["metrics"]
+    assert m["rt_growth_rate_theory_per_s"] == pytest.approx(5.85, abs=0.01)
+    assert 0.45 < m["rt_growth_rate_per_s"] / m["rt_growth_rate_theory_per_s"] < 0.8

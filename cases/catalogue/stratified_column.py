@@ -18,7 +18,7 @@ import pandas as pd
 from cases.case import Case, CaseError, CaseOutput, Tier
 from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
 from cases.metrics import drift_rate, relative_error_stats, settle_time
-from cases.probes import PressureProbes, Snapshots
+from cases.probes import ModeAmplitude, PressureProbes, Snapshots
 from solver.config import DIFFUSION_FORMS, Numerics, Phase, Physics
 from solver.geometry import Wall, build_ghosts, lattice_points
 from solver.particles import make_particles
@@ -224,10 +224,33 @@ class StratifiedColumn(Case):
         # Periodic snapshots keep a recent particle state even for a run its checks stop.
         n_snap = int(np.floor(params["t_end"] / params["snapshot_dt"]))
         snap_times = np.union1d(np.arange(n_snap + 1) * params["snapshot_dt"], [params["t_end"]])
-        return [
+        observers: list[Observer] = [
             PressureProbes(self.probe_points(params), times, exact.pressure),
             Snapshots(snap_times),
         ]
+        if params["interface_perturbation"] > 0.0:
+            observers.append(ModeAmplitude(self._mode_k(params), times))
+        return observers
+
+    @staticmethod
+    def _mode_k(params: Mapping[str, Any]) -> float:
+        """Wavenumber of the seeded interface mode cos(2 pi x / W)."""
+        return 2.0 * np.pi / params["tank_width"]
+
+    def rayleigh_taylor_rates(self, params: Mapping[str, Any]) -> tuple[float, float]:
+        """Inviscid growth rates of the seeded mode: sqrt(A g k) (deep layers) and the
+        finite-depth rigid-lid value sqrt(g k (rho_u - rho_l) / (rho_l coth(k h_l) +
+        rho_u coth(k h_u)))."""
+        k, g = self._mode_k(params), params["gravity"]
+        ru, rl = params["rho_upper"], params["rho_lower"]
+        atwood = (ru - rl) / (ru + rl)
+        deep = math.sqrt(max(atwood, 0.0) * g * k)
+        coth = lambda z: 1.0 / math.tanh(z)  # noqa: E731
+        finite = math.sqrt(
+            max(g * k * (ru - rl), 0.0)
+            / (rl * coth(k * params["depth_lower"]) + ru * coth(k * params["depth_upper"]))
+        )
+        return deep, finite
 
     def evaluate(
         self,
@@ -236,7 +259,7 @@ class StratifiedColumn(Case):
         observers: list[Observer],
         summary: RunSummary,
     ) -> CaseOutput:
-        probes, snaps = observers
+        probes, snaps = observers[:2]
         exact = self._exact_for_scene(params, scene)
         inc = self.hydrostatics(params, self._lattice_masses(params), compressible=False)
         pts = self.probe_points(params)
@@ -258,7 +281,9 @@ class StratifiedColumn(Case):
             # a run its checks stopped never settled, whatever its last samples did
             metrics[f"settle_time_{name}"] = (
                 settle_time(t, p, ref, params["settle_tolerance"])
-                if summary.status != "unstable" else math.nan)
+                if summary.status != "unstable"
+                else math.nan
+            )
         tables = {"probes": frame}
         last = snaps.last()
         if last is not None and len(snaps.frames) > 1:
@@ -291,6 +316,9 @@ class StratifiedColumn(Case):
         metrics["n_wall_penetrations"] = float(summary.n_penetrated)
         metrics["n_deactivated"] = float(summary.n_deactivated)
         metrics["min_wall_distance_dx"] = summary.min_wall_distance / params["dx"]
+        if len(observers) > 2:
+            metrics.update(self._rt_metrics(params, observers[2]))
+            tables["mode_amplitude"] = observers[2].frame()
         probe_xy = np.array(list(pts.values()))
         reference = {
             "kind": "exact weakly-compressible hydrostatic state (linear EOS, fixed masses), "
@@ -306,3 +334,27 @@ class StratifiedColumn(Case):
                 k: float(frame[f"p_ref_{k}_pa"].iloc[0]) for k in PROBES
             }
         return CaseOutput(metrics=metrics, tables=tables, reference=reference)
+
+    def _rt_metrics(self, params: Mapping[str, Any], mode: ModeAmplitude) -> dict[str, float]:
+        """Growth rate of the seeded mode, fitted as A = C (cosh(s t) - 1) (growth from rest)
+        over sigma_theory t <= 1.5, where k times the amplitude stays below about 0.25."""
+        deep, finite = self.rayleigh_taylor_rates(params)
+        out = {"rt_growth_rate_theory_per_s": deep, "rt_growth_rate_finite_depth_per_s": finite}
+        t, a = np.array(mode.t), np.array(mode.a)
+        sel = (t > 0.0) & (t <= 1.5 / deep) if deep > 0 else np.zeros_like(t, bool)
+        if np.count_nonzero(sel) < 5:
+            return {**out, "rt_growth_rate_per_s": math.nan}
+        from scipy.optimize import curve_fit
+
+        try:
+            (c, rate), _ = curve_fit(
+                lambda tt, c, s: c * (np.cosh(s * tt) - 1.0),
+                t[sel],
+                a[sel],
+                p0=(params["interface_perturbation"], deep),
+            )
+        except RuntimeError:
+            rate = math.nan
+        out["rt_growth_rate_per_s"] = float(abs(rate))
+        out["rt_growth_rate_relerr"] = float(abs(abs(rate) / deep - 1.0))
+        return out
