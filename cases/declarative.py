@@ -695,19 +695,22 @@ class DeclarativeCase(Case):
         notes: list[str],
     ) -> float:
         """One metric, or NaN with a note when the run does not provide what it needs."""
-        try:
-            if metric.reference == HYDROSTATIC:
-                stats = relative_error_stats(
-                    t, value, sampled_exact, (metric.t_start, params["t_end"])
-                )
-                return stats.mean if metric.kind == "relerr_mean" else stats.max
+        if metric.reference != HYDROSTATIC:
             curve = self.spec.references[metric.reference]
             if len(t) < 2 or curve.x[0] < t[0] - TIME_TOL_S or curve.x[-1] > t[-1] + TIME_TOL_S:
                 reached = float(t[-1]) if len(t) else 0.0
-                raise ValueError(
-                    f"the reference spans t in [{curve.x[0]:g}, {curve.x[-1]:g}] s, the model "
-                    f"series [0, {reached:g}] s"
+                notes.append(
+                    f"metric {metric.name} is NaN: references.{metric.reference} spans t in "
+                    f"[{curve.x[0]:g}, {curve.x[-1]:g}] s, the run's series [0, {reached:g}] s"
                 )
+                return math.nan
+        # The metric functions reject what they cannot score (non-finite model values, an
+        # empty window): a run its checks stopped still gets a result, with the reason.
+        try:
+            if metric.reference == HYDROSTATIC:
+                window = (metric.t_start, params["t_end"])
+                stats = relative_error_stats(t, value, sampled_exact, window)
+                return stats.mean if metric.kind == "relerr_mean" else stats.max
             return CSV_METRICS[metric.kind](np.interp(curve.x, t, value), curve.y)
         except ValueError as err:
             notes.append(f"metric {metric.name} is NaN: {err}")

@@ -319,7 +319,8 @@ def simulate(
                             num,
                             len(penetrated),
                         )
-                    print(f"[{scene.name}] WARNING: {msg}", file=sys.stderr, flush=True)
+                    if progress:
+                        print(f"[{scene.name}] WARNING: {msg}", file=sys.stderr, flush=True)
             if rebin:
                 integ.rebin()
             if t == target:

@@ -13,7 +13,7 @@ from cases.case import CaseError
 from cases.declarative import CaseFileError, discover, load_case_file
 from cases.harness import run_case
 from cases.references import ReferenceDataError
-from solver.simulation import ParticleView
+from solver.simulation import ParticleView, RunSummary
 
 DATA = Path(__file__).parent / "data" / "toml_case"
 CASE_FILE = DATA / "water_column.toml"
@@ -121,12 +121,14 @@ def test_water_column_smoke_run_scores_against_the_csv_reference(column, tmp_pat
     assert declared <= set(metrics) and all(math.isfinite(metrics[k]) for k in declared)
     for table in ("probes", "gauges", "snapshots", "particles_final", "diagnostics"):
         assert (tmp_path / f"{table}.csv").exists()
-    # Measured 5.13 Pa (1.05 % of 490.5 Pa) at dx = 0.01. Two parts: the model's own exact
-    # state is 0.9 Pa below the incompressible value (c0 = 20 m/s compresses the column), and
-    # the start from rest leaves a decaying settling oscillation of about +-2 Pa around it over
-    # t in [0.5, 1] s. The bound leaves 50 % for numba/platform variation, far below the
-    # 490 Pa a wrong unit mapping or time window would cost.
-    assert metrics["rmse_P1_exact"] < 8.0
+    # Measured 5.13 Pa (1.05 % of 490.5 Pa) at dx = 0.01 m. The start from rest leaves a
+    # settling oscillation that is still decaying over the reference's t in [0.5, 1] s (the
+    # probe lies between -13 and +18 Pa of the reference there, +0.4 Pa on average); the
+    # model's own exact state, 0.9 Pa below the incompressible value since c0 = 20 m/s
+    # compresses the column, is a smaller part. The bound, 2 % of the reference, allows for a
+    # shifted phase of that oscillation and still catches a wrong unit mapping (x 1000) or time
+    # offset (the transient before 0.3 s departs by up to 460 Pa).
+    assert metrics["rmse_P1_exact"] < 10.0
     assert metrics["nrmse_max_P1_exact"] == pytest.approx(metrics["rmse_P1_exact"] / 490.5)
     # against its own exact state the same probe errs by 0.87 % (measured), the oscillation
     assert metrics["relerr_mean_P1_hydrostatic"] < 0.015
@@ -146,6 +148,33 @@ def test_builtin_hydrostatic_tank_stays_at_its_exact_state(tank, tmp_path):
     for probe in ("P_mid", "P_low"):
         assert m[f"p_relerr_mean_{probe}"] < 0.01
         assert m[f"p_relerr_max_{probe}"] < 0.02
+
+
+def test_a_run_that_ends_early_gets_nan_metrics_with_the_reason(column):
+    params = column.resolve("smoke")
+    scene = column.build(params)
+    observers = column.observers(params, scene)
+    view = ParticleView.of(scene.particles, 0.0, 0, scene.numerics)
+    for obs in observers:
+        obs(view)
+    # as if the run's checks had stopped it right after t = 0
+    out = column.evaluate(params, scene, observers, RunSummary())
+    declared = ("rmse_P1_exact", "nrmse_max_P1_exact", "relerr_mean_P1_hydrostatic")
+    assert all(math.isnan(out.metrics[k]) for k in declared)
+    assert any("references.exact spans t in [0.5, 1] s" in n for n in out.notes)
+    assert any("relerr_mean_P1_hydrostatic is NaN" in n for n in out.notes)
+
+
+def test_overlapping_regions_are_refused_when_the_lattice_is_built(tmp_path):
+    text = CASE_FILE.read_text() + (
+        '\n[regions.more]\nphase = "water"\npolygon = [[0.0, 0.0], [0.1, 0.0], [0.1, 0.05]]\n'
+    )
+    path = tmp_path / "overlap.toml"
+    path.write_text(text)
+    shutil.copy(DATA / "water_column_p1.csv", tmp_path)
+    case = load_case_file(path)
+    with pytest.raises(CaseError, match=r"overlap\.toml: regions\.more overlaps regions\.water"):
+        case.build(case.resolve("smoke"))
 
 
 # Malformed variants of water_column.toml: (old text, new text, what the message must name).
@@ -199,6 +228,11 @@ MALFORMED = {
         'kind = "nrmse_max"',
         'kind = "nrmse_range"',
         ["metrics[1].kind", "zero range"],
+    ),
+    "gravity-twice": (
+        "magnitude = 9.81",
+        "vector = [0.0, -9.81]\nmagnitude = 9.81",
+        ["gravity", "either vector or magnitude"],
     ),
     "unknown-series": ('series = "P1"', 'series = "P9"', ["metrics[0].series", "'G1', 'P1'"]),
 }
