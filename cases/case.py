@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from solver.config import Numerics
 from solver.simulation import Observer, RunSummary, Scene
 
 
@@ -111,6 +112,24 @@ class Case(ABC):
             raise CaseError(f"t_end must be a finite time > 0 s, got {params['t_end']}")
         self.check(params)
         return params
+
+
+# Case parameter names of the numerical settings, and the Numerics fields they fill.
+NUMERIC_PARAMETERS = {
+    "dx": "dx_m",
+    "c0": "c0_m_s",
+    "cfl": "cfl",
+    "eos_gamma": "eos_gamma",
+    "delta": "delta",
+    "max_density_deviation": "max_density_deviation",
+    "on_wall_penetration": "on_wall_penetration",
+}
+
+
+def numerics_from(params: Mapping[str, Any], **fixed: Any) -> Numerics:
+    """The solver's Numerics from the case parameters that name them, plus ``fixed`` values."""
+    given = {field: params[key] for key, field in NUMERIC_PARAMETERS.items() if key in params}
+    return Numerics(**given, **fixed)
 
 
 def parse_value(case: str, key: str, text: str, params: Mapping[str, Any]) -> Any:

@@ -8,8 +8,9 @@ import sys
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
-from cases.case import CaseError
+from cases.case import Case, CaseError
 from cases.convergence import converge, format_study
+from cases.declarative import load_case_file
 from cases.gate import DEFAULT_SELF_REFERENCE, DEFAULT_THRESHOLDS, main_check
 from cases.harness import DEFAULT_RUNS, run_case, variant_tag
 from cases.registry import CATALOGUE, get_case
@@ -33,8 +34,18 @@ def _parse_sets(items: list[str]) -> dict[str, str]:
     return sets
 
 
-def cmd_list(_: argparse.Namespace) -> int:
-    for case in CATALOGUE.values():
+def _load(name: str | None, case_file: str | None) -> Case:
+    """The case a --case-file declares, else the catalogue case called ``name``."""
+    if case_file:
+        return load_case_file(case_file)
+    if name is None:
+        raise CaseError("name a catalogue case or give --case-file PATH")
+    return get_case(name)
+
+
+def cmd_list(args: argparse.Namespace) -> int:
+    files = [load_case_file(path) for path in args.case_file]
+    for case in files or CATALOGUE.values():
         print(f"{case.name}  [{case.kind}]  {case.title}")
         for tier_name, tier in case.tiers.items():
             params = case.resolve(tier_name)
@@ -67,7 +78,7 @@ def _print_result(result: dict, out: Path) -> None:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    case = get_case(args.case)
+    case = _load(args.case, args.case_file)
     params = case.resolve(args.tier, dx=args.dx, variant=args.variant, sets=_parse_sets(args.set))
     out = (
         Path(args.out)
@@ -90,6 +101,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
 def _validate_task(
     name: str,
+    case_file: str | None,
     tier: str,
     sets: dict[str, str],
     dx: float | None,
@@ -102,17 +114,19 @@ def _validate_task(
     import numba
 
     numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
-    case = get_case(name)
+    case = _load(name, case_file)
     params = case.resolve(tier, dx=dx, sets=sets)
     return run_case(case, params, Path(out), tier=tier, force=force, progress=progress)
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
-    names = args.cases or list(CATALOGUE)
+    # case files are validated by themselves unless --cases adds catalogue cases
+    files = {load_case_file(path).name: path for path in args.case_file}
+    names = [*(args.cases or ([] if files else CATALOGUE)), *files]
     runs = Path(args.runs)
     tasks = []
     for name in names:
-        case = get_case(name)
+        case = _load(name, files.get(name))
         if args.tier not in case.tiers:
             print(f"{name}: no tier {args.tier!r}, skipped")
             continue
@@ -141,7 +155,17 @@ def cmd_validate(args: argparse.Namespace) -> int:
         )
 
     calls = [
-        (n, args.tier, s, dx, str(o), args.force, not args.quiet and jobs == 1, threads)
+        (
+            n,
+            files.get(n),
+            args.tier,
+            s,
+            dx,
+            str(o),
+            args.force,
+            not args.quiet and jobs == 1,
+            threads,
+        )
         for n, s, dx, o in tasks
     ]
     if jobs == 1:
@@ -152,7 +176,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
             for fut in as_completed([pool.submit(_validate_task, *c) for c in calls]):
                 report(fut.result())
     for name in names:
-        case = get_case(name)
+        case = _load(name, files.get(name))
         dxs = getattr(case, "convergence_dx", {}).get(args.tier)
         if dxs:
             study = converge(case, dxs, tier=args.tier, runs_dir=runs, progress=False)
@@ -216,9 +240,12 @@ def cmd_check(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="landslide-vv", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
-    sub.add_parser("list", help="cases, tiers, particle counts and cost estimates")
+    case_file_help = "a TOML case file (schema: cases/declarative.py); repeatable"
+    ls = sub.add_parser("list", help="cases, tiers, particle counts and cost estimates")
+    ls.add_argument("--case-file", action="append", default=[], metavar="PATH", help=case_file_help)
     r = sub.add_parser("run", help="run one case")
-    r.add_argument("case")
+    r.add_argument("case", nargs="?")
+    r.add_argument("--case-file", metavar="PATH", help="a TOML case file instead of a case name")
     r.add_argument("--tier", default="smoke")
     r.add_argument("--dx", type=float)
     r.add_argument("--variant")
@@ -238,6 +265,7 @@ def main(argv: list[str] | None = None) -> int:
     v = sub.add_parser("validate", help="run the validation matrix of every case and report")
     v.add_argument("--tier", default="standard")
     v.add_argument("--cases", nargs="*")
+    v.add_argument("--case-file", action="append", default=[], metavar="PATH", help=case_file_help)
     v.add_argument("--runs", default=str(DEFAULT_RUNS))
     v.add_argument("--site", default=str(DEFAULT_RUNS.parent / "site"))
     v.add_argument("--force", action="store_true")

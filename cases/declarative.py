@@ -142,7 +142,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from cases.case import Case, CaseError, CaseOutput, Tier
+from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
 from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
 from cases.metrics import nrmse_max, nrmse_range, relative_error_stats, rmse
 from cases.probes import PressureProbes, Snapshots, WaveGauges
@@ -463,15 +463,7 @@ class DeclarativeCase(Case):
 
     @staticmethod
     def _numerics(params: Mapping[str, Any]) -> Numerics:
-        return Numerics(
-            dx_m=params["dx"],
-            c0_m_s=params["c0"],
-            cfl=params["cfl"],
-            eos_gamma=params["eos_gamma"],
-            delta=params["delta"],
-            max_density_deviation=params["max_density_deviation"],
-            on_wall_penetration=params["on_wall_penetration"],
-        )
+        return numerics_from(params)
 
     def _phases(self, params: Mapping[str, Any]) -> list[Phase]:
         return [Phase(p, params[f"rho0_{p}"], params[f"eta_{p}"]) for p in self.spec.phases]

@@ -7,12 +7,15 @@ over a window, settling time, drift); error norms and observed orders follow SPE
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import math
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 import pandas as pd
 from numpy.typing import ArrayLike, NDArray
+
+from solver.simulation import RunSummary
 
 FloatArray = NDArray[np.float64]
 ProfileModel = Callable[[FloatArray], ArrayLike] | tuple[ArrayLike, ArrayLike]
@@ -336,3 +339,52 @@ def error_norms(
     return ErrorNorms(
         l1=l1, l2=l2, linf=linf, l1_rel=l1 * inv, l2_rel=l2 * inv, linf_rel=linf * inv
     )
+
+
+def probe_window_metrics(
+    frame: pd.DataFrame,
+    names: Sequence[str],
+    window: tuple[float, float],
+    *,
+    settle_tolerance: float | None = None,
+    stopped: bool = False,
+) -> dict[str, float]:
+    """The pressure-probe metrics (SPEC §5.1) of a probe table with ``p_<name>_pa`` and
+    ``p_ref_<name>_pa`` columns: ``p_relerr_mean_/max_<name>``, ``p_drift_pa_s_<name>``,
+    ``p_mean_/p_ref_mean_<name>_pa`` over ``window``, and ``settle_time_<name>`` when a
+    tolerance is given (NaN for a ``stopped`` run, which never settled)."""
+    t = frame["t_s"].to_numpy()
+    in_window = (t >= window[0]) & (t <= window[1])
+    out: dict[str, float] = {}
+    for name in names:
+        p = frame[f"p_{name}_pa"].to_numpy()
+        ref = frame[f"p_ref_{name}_pa"].to_numpy()
+        if np.count_nonzero(in_window) >= 2:
+            stats = relative_error_stats(t, p, ref, window)
+            out[f"p_relerr_mean_{name}"] = stats.mean
+            out[f"p_relerr_max_{name}"] = stats.max
+            out[f"p_drift_pa_s_{name}"] = drift_rate(t, p, ref, window)
+            out[f"p_mean_{name}_pa"] = float(np.mean(p[in_window]))
+            out[f"p_ref_mean_{name}_pa"] = float(np.mean(ref[in_window]))
+        if settle_tolerance is not None:
+            out[f"settle_time_{name}"] = (
+                math.nan if stopped else settle_time(t, p, ref, settle_tolerance)
+            )
+    return out
+
+
+def run_health_metrics(
+    summary: RunSummary, dx: float
+) -> tuple[dict[str, float], pd.DataFrame | None]:
+    """Conservation and wall metrics of any run, and its diagnostics table (SPEC §4.4)."""
+    out: dict[str, float] = {
+        "n_wall_penetrations": float(summary.n_penetrated),
+        "n_deactivated": float(summary.n_deactivated),
+        "min_wall_distance_dx": summary.min_wall_distance / dx,
+    }
+    if not summary.history:
+        return out, None
+    h0, h1 = summary.history[0], summary.history[-1]
+    out["mass_rel_change"] = (h1["mass_kg_m"] - h0["mass_kg_m"]) / h0["mass_kg_m"]
+    out["max_density_deviation"] = max(h["max_density_deviation"] for h in summary.history)
+    return out, pd.DataFrame(summary.history)

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 from cases.case import Case, CaseError
 from cases.catalogue.channel_flows import Couette, Poiseuille
 from cases.catalogue.slope_basin import SlopeBasin
 from cases.catalogue.standing_wave import StandingWave
 from cases.catalogue.stratified_column import StratifiedColumn
 from cases.catalogue.taylor_green import TaylorGreen
+from cases.declarative import discover
 
 CATALOGUE: dict[str, Case] = {
     c.name: c
@@ -18,6 +21,7 @@ CATALOGUE: dict[str, Case] = {
         TaylorGreen(),
         StandingWave(),
         SlopeBasin(),
+        *discover(Path(__file__).parent / "catalogue"),
     )
 }
 

@@ -19,11 +19,11 @@ import numpy as np
 import pandas as pd
 
 from cases.analytic import couette_startup, poiseuille_startup, two_layer_poiseuille_steady
-from cases.case import Case, CaseError, CaseOutput, Tier
+from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
 from cases.fem1d import observed_order, two_layer_poiseuille_transient
 from cases.metrics import error_norms
 from cases.probes import Snapshots
-from solver.config import Numerics, Phase, Physics
+from solver.config import Phase, Physics
 from solver.geometry import Wall, build_ghosts, lattice_points
 from solver.particles import KIND_GHOST, make_particles
 from solver.simulation import Observer, RunSummary, Scene
@@ -104,13 +104,7 @@ class ChannelFlow(Case):
             viscous_wall="no_slip",
             gravity_m_s2=(params["body_force"], 0.0),
         )
-        numerics = Numerics(
-            dx_m=dx,
-            c0_m_s=params["c0"],
-            cfl=params["cfl"],
-            delta=params["delta"],
-            max_energy_growth=None,
-        )
+        numerics = numerics_from(params, max_energy_growth=None)
         margin = 6.0 * dx
         return Scene(
             pt,

@@ -16,11 +16,10 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
-from cases.case import Case, CaseError, CaseOutput, Tier
+from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
 from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
-from cases.metrics import error_norms, relative_error_stats
+from cases.metrics import error_norms, probe_window_metrics, run_health_metrics
 from cases.probes import PressureProbes, Snapshots
 from solver.config import Numerics, Phase, Physics
 from solver.geometry import Wall, build_ghosts, lattice_points, signed_distance
@@ -119,15 +118,7 @@ class SlopeBasin(Case):
 
     @staticmethod
     def numerics(params: Mapping[str, Any]) -> Numerics:
-        return Numerics(
-            dx_m=params["dx"],
-            c0_m_s=params["c0"],
-            cfl=params["cfl"],
-            eos_gamma=params["eos_gamma"],
-            delta=params["delta"],
-            max_density_deviation=params["max_density_deviation"],
-            on_wall_penetration=params["on_wall_penetration"],
-        )
+        return numerics_from(params)
 
     def hydrostatics(
         self, params: Mapping[str, Any], mass_kg_m: float, compressible: bool = True
@@ -235,18 +226,8 @@ class SlopeBasin(Case):
         probes, snaps = observers
         exact = self._exact_for_scene(params, scene)
         frame = probes.frame()
-        t = frame["t_s"].to_numpy()
         window = (params["metric_window_start"], params["t_end"])
-        in_window = (t >= window[0]) & (t <= window[1])
-        metrics: dict[str, float] = {}
-        for name in PROBES if in_window.any() else ():
-            p = frame[f"p_{name}_pa"].to_numpy()
-            ref = frame[f"p_ref_{name}_pa"].to_numpy()
-            stats = relative_error_stats(t, p, ref, window)
-            metrics[f"p_relerr_mean_{name}"] = stats.mean
-            metrics[f"p_relerr_max_{name}"] = stats.max
-            metrics[f"p_mean_{name}_pa"] = float(np.mean(p[in_window]))
-            metrics[f"p_ref_mean_{name}_pa"] = float(np.mean(ref[in_window]))
+        metrics: dict[str, float] = probe_window_metrics(frame, PROBES, window)
         tables = {"probes": frame}
         last = snaps.last()
         if last is not None and len(snaps.frames) > 1:
@@ -267,16 +248,10 @@ class SlopeBasin(Case):
                 near_norms = error_norms(last["p_pa"].to_numpy()[near], p_exact[near], vol[near])
                 metrics["particle_p_linf_rel_near_slope_final"] = near_norms.linf_rel
             metrics["max_speed_m_s"] = float(np.max(np.hypot(last["u_m_s"], last["v_m_s"])))
-        if summary.history:
-            h0, h1 = summary.history[0], summary.history[-1]
-            metrics["mass_rel_change"] = (h1["mass_kg_m"] - h0["mass_kg_m"]) / h0["mass_kg_m"]
-            metrics["max_density_deviation"] = max(
-                hh["max_density_deviation"] for hh in summary.history
-            )
-            tables["diagnostics"] = pd.DataFrame(summary.history)
-        metrics["n_wall_penetrations"] = float(summary.n_penetrated)
-        metrics["n_deactivated"] = float(summary.n_deactivated)
-        metrics["min_wall_distance_dx"] = summary.min_wall_distance / params["dx"]
+        health, diagnostics = run_health_metrics(summary, params["dx"])
+        metrics.update(health)
+        if diagnostics is not None:
+            tables["diagnostics"] = diagnostics
         pts = self.probe_points(params)
         probe_xy = np.array(list(pts.values()))
         reference: dict[str, Any] = {

@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 
 from cases.analytic import standing_wave_frequency, standing_wave_viscous_decay_rate
-from cases.case import Case, CaseError, CaseOutput, Tier
+from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
 from cases.probes import WaveGauges
-from solver.config import Numerics, Phase, Physics
+from solver.config import Phase, Physics
 from solver.geometry import Wall, build_ghosts, lattice_points
 from solver.particles import make_particles
 from solver.simulation import Observer, RunSummary, Scene
@@ -133,7 +133,7 @@ class StandingWave(Case):
         pt.mass[fluid] *= stretch
         pt.vol[fluid] *= stretch
         physics = Physics(density_diffusion=params["density_diffusion"], gravity_m_s2=(0.0, -g))
-        numerics = Numerics(dx_m=dx, c0_m_s=params["c0"], cfl=params["cfl"], delta=params["delta"])
+        numerics = numerics_from(params)
         m = 6 * dx
         return Scene(
             pt,

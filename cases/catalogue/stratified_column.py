@@ -13,13 +13,12 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-import pandas as pd
 
-from cases.case import Case, CaseError, CaseOutput, Tier
+from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
 from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
-from cases.metrics import drift_rate, relative_error_stats, settle_time
+from cases.metrics import probe_window_metrics, run_health_metrics
 from cases.probes import ModeAmplitude, PressureProbes, Snapshots
-from solver.config import DIFFUSION_FORMS, Numerics, Phase, Physics
+from solver.config import DIFFUSION_FORMS, Phase, Physics
 from solver.geometry import Wall, build_ghosts, lattice_points
 from solver.particles import make_particles
 from solver.simulation import Observer, RunSummary, Scene
@@ -180,15 +179,7 @@ class StratifiedColumn(Case):
             viscous_wall=params["viscous_wall"],
             gravity_m_s2=self._gravity(params),
         )
-        numerics = Numerics(
-            dx_m=dx,
-            c0_m_s=params["c0"],
-            cfl=params["cfl"],
-            eos_gamma=params["eos_gamma"],
-            delta=params["delta"],
-            max_density_deviation=params["max_density_deviation"],
-            on_wall_penetration=params["on_wall_penetration"],
-        )
+        numerics = numerics_from(params)
         margin = 6.0 * dx
         return Scene(
             particles,
@@ -264,26 +255,14 @@ class StratifiedColumn(Case):
         inc = self.hydrostatics(params, self._lattice_masses(params), compressible=False)
         pts = self.probe_points(params)
         frame = probes.frame()
-        t = frame["t_s"].to_numpy()
         window = (params["metric_window_start"], params["t_end"])
-        metrics: dict[str, float] = {}
-        for name in PROBES:
-            p = frame[f"p_{name}_pa"].to_numpy()
-            ref = frame[f"p_ref_{name}_pa"].to_numpy()
-            in_window = (t >= window[0]) & (t <= window[1])
-            if np.count_nonzero(in_window) >= 2:
-                stats = relative_error_stats(t, p, ref, window)
-                metrics[f"p_relerr_mean_{name}"] = stats.mean
-                metrics[f"p_relerr_max_{name}"] = stats.max
-                metrics[f"p_drift_pa_s_{name}"] = drift_rate(t, p, ref, window)
-                metrics[f"p_mean_{name}_pa"] = float(np.mean(p[in_window]))
-                metrics[f"p_ref_mean_{name}_pa"] = float(np.mean(ref[in_window]))
-            # a run its checks stopped never settled, whatever its last samples did
-            metrics[f"settle_time_{name}"] = (
-                settle_time(t, p, ref, params["settle_tolerance"])
-                if summary.status != "unstable"
-                else math.nan
-            )
+        metrics: dict[str, float] = probe_window_metrics(
+            frame,
+            PROBES,
+            window,
+            settle_tolerance=params["settle_tolerance"],
+            stopped=summary.status == "unstable",
+        )
         tables = {"probes": frame}
         last = snaps.last()
         if last is not None and len(snaps.frames) > 1:
@@ -306,16 +285,10 @@ class StratifiedColumn(Case):
                 up0.set_index("id").loc[ids, "y_m"].mean()
                 - up1.set_index("id").loc[ids, "y_m"].mean()
             )
-        if summary.history:
-            h0, h1 = summary.history[0], summary.history[-1]
-            metrics["mass_rel_change"] = (h1["mass_kg_m"] - h0["mass_kg_m"]) / h0["mass_kg_m"]
-            metrics["max_density_deviation"] = max(
-                hh["max_density_deviation"] for hh in summary.history
-            )
-            tables["diagnostics"] = pd.DataFrame(summary.history)
-        metrics["n_wall_penetrations"] = float(summary.n_penetrated)
-        metrics["n_deactivated"] = float(summary.n_deactivated)
-        metrics["min_wall_distance_dx"] = summary.min_wall_distance / params["dx"]
+        health, diagnostics = run_health_metrics(summary, params["dx"])
+        metrics.update(health)
+        if diagnostics is not None:
+            tables["diagnostics"] = diagnostics
         if len(observers) > 2:
             metrics.update(self._rt_metrics(params, observers[2]))
             tables["mode_amplitude"] = observers[2].frame()

@@ -18,10 +18,10 @@ import numpy as np
 import pandas as pd
 
 from cases.analytic import taylor_green, taylor_green_kinetic_energy_ratio
-from cases.case import Case, CaseError, CaseOutput, Tier
+from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
 from cases.metrics import error_norms
 from cases.probes import Snapshots
-from solver.config import Numerics, Phase, Physics
+from solver.config import Phase, Physics
 from solver.geometry import lattice_points
 from solver.particles import make_particles
 from solver.simulation import Observer, RunSummary, Scene
@@ -90,7 +90,7 @@ class TaylorGreen(Case):
         )
         pt.u[:], pt.v[:] = u, v
         physics = Physics(density_diffusion=params["density_diffusion"], gravity_m_s2=(0.0, 0.0))
-        numerics = Numerics(dx_m=dx, c0_m_s=params["c0"], cfl=params["cfl"], delta=params["delta"])
+        numerics = numerics_from(params)
         return Scene(
             pt,
             physics,
