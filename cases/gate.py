@@ -425,20 +425,7 @@ def _compare_reference(
         allowed = spec["abs_tol"] + spec["rel_tol"] * abs(ref or 0.0)
         ref_text = "NaN" if ref is None else f"{ref:.6g} +/- {allowed:.2g}"
         if name not in metrics:
-            rows.append(
-                GateRow(
-                    case,
-                    tier,
-                    variant,
-                    name,
-                    ref_text,
-                    "(absent)",
-                    None,
-                    None,
-                    "metric missing",
-                    False,
-                )
-            )
+            rows.append(_missing(case, tier, variant, name, ref_text))
             continue
         value = _number(metrics[name])
         diff = rel = None
@@ -505,20 +492,7 @@ def _compare_thresholds(run: Mapping[str, Any], thresholds: Mapping[str, Any]) -
                 limit = float(bound[side])
                 ref_text = f"{side} {limit:.6g}"
                 if name not in metrics:
-                    rows.append(
-                        GateRow(
-                            case,
-                            tier,
-                            variant,
-                            name,
-                            ref_text,
-                            "(absent)",
-                            None,
-                            None,
-                            "metric missing",
-                            False,
-                        )
-                    )
+                    rows.append(_missing(case, tier, variant, name, ref_text))
                     continue
                 value = _number(metrics[name])
                 if value is None:
@@ -546,6 +520,13 @@ def _compare_thresholds(run: Mapping[str, Any], thresholds: Mapping[str, Any]) -
                     )
                 )
     return rows
+
+
+def _missing(case: str, tier: str, variant: str, name: str, ref_text: str) -> GateRow:
+    """The failing row of a metric that the run does not report."""
+    return GateRow(
+        case, tier, variant, name, ref_text, "(absent)", None, None, "metric missing", False
+    )
 
 
 def check(
