@@ -184,7 +184,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
     if not args.no_report:
         from reports.build import build_site
 
-        index = build_site(runs, Path(args.site))
+        index = build_site(runs, Path(args.site), Path(args.history) if args.history else None)
         print(f"report: {index}")
     print(
         f"validate: done, {len(tasks)} run(s) with {jobs} worker(s) x {threads} thread(s); "
@@ -196,7 +196,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
 def cmd_report(args: argparse.Namespace) -> int:
     from reports.build import build_site
 
-    print(build_site(Path(args.runs), Path(args.site)))
+    history = Path(args.history) if args.history else None
+    print(build_site(Path(args.runs), Path(args.site), history))
     return 0
 
 
@@ -290,6 +291,7 @@ def main(argv: list[str] | None = None) -> int:
     rep = sub.add_parser("report", help="write the HTML report from the recorded runs")
     rep.add_argument("--runs", default=str(DEFAULT_RUNS))
     rep.add_argument("--site", default=str(DEFAULT_RUNS.parent / "site"))
+    rep.add_argument("--history", help="result store (default reports/history.sqlite)")
     c = sub.add_parser(
         "check",
         help="regression gate: latest results against self-references "

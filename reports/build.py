@@ -11,8 +11,9 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from reports.figures import channel_flows, convergence, stability, stratified_column
+from reports.figures import channel_flows, convergence, history, stability, stratified_column
 from reports.figures.common import table
+from reports.store import default_history_path
 
 FIGURE_SECTIONS = {
     "stratified-column": stratified_column.section,
@@ -60,8 +61,8 @@ def _summary_rows(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-def build_site(runs_dir: Path, site_dir: Path) -> Path:
-    """Write ``site_dir/index.html`` and return its path."""
+def build_site(runs_dir: Path, site_dir: Path, history_path: Path | None = None) -> Path:
+    """Write ``site_dir/index.html`` and return its path (histories from the result store)."""
     runs = load_runs(runs_dir)
     # stability sweeps have their own section; kept out of the tiers' matrices
     sweeps = [r for r in runs if stability.is_sweep_run(r)]
@@ -88,6 +89,8 @@ def build_site(runs_dir: Path, site_dir: Path) -> Path:
             body.append(stability.section(case_sweeps))
     body.append("<h2>Convergence and cost</h2>")
     body.append(convergence.section(runs_dir))
+    body.append("<h2>History across commits</h2>")
+    body.append(history.section(history_path or default_history_path()))
     page = (
         f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>landslide-vv report"
         f"</title><style>{STYLE}</style></head><body>{''.join(body)}</body></html>"

@@ -263,3 +263,26 @@ def test_record_result_opens_and_closes(tmp_path: Path) -> None:
     assert store.record_result(make_result(), path) == run_id
     with closing(store.open_store(path)) as conn:
         assert _count(conn, "runs") == 1
+
+
+def test_report_draws_the_history_of_a_run_recorded_twice(tmp_path: Path) -> None:
+    from reports.figures.history import section
+
+    path = tmp_path / "h.sqlite"
+    conn = open_store(path)
+    for k, value in enumerate((0.010, 0.012)):
+        record_run(
+            conn,
+            make_result(
+                started=f"2026-01-0{k + 1}T00:00:00+00:00",
+                commit=f"c{k}",
+                digest=f"d{k}",
+                metrics={"p_relerr_mean_Pint": value},
+            ),
+        )
+    conn.close()
+    page = section(path)
+    assert "<svg" in page and "1 tracked run(s)" in page
+    assert "no history" in section(
+        tmp_path / "absent.sqlite"
+    ).lower() or "No result store" in section(tmp_path / "absent.sqlite")

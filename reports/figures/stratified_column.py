@@ -125,8 +125,13 @@ def _fig_cost(runs: list[dict[str, Any]]) -> str:
         if any(e is None or not math.isfinite(e) for e in errs):
             continue
         marker = "o" if run["parameters"]["initial_state"] == "rest" else "s"
-        ax.loglog(run["wall_s"], max(errs), marker, color=COLOURS.get(_form(run), "k"),
-                  label=f"{_form(run)}, {run['parameters']['initial_state']}")
+        ax.loglog(
+            run["wall_s"],
+            max(errs),
+            marker,
+            color=COLOURS.get(_form(run), "k"),
+            label=f"{_form(run)}, {run['parameters']['initial_state']}",
+        )
     ax.set_xlabel("wall time [s]")
     ax.set_ylabel("largest mean relative error over the probes")
     ax.legend(fontsize=6)
