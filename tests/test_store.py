@@ -269,7 +269,7 @@ def test_report_draws_the_history_of_a_run_recorded_twice(tmp_path: Path) -> Non
     from reports.figures.history import section
 
     path = tmp_path / "h.sqlite"
-    conn = open_store(path)
+    conn = store.open_store(path)
     for k, value in enumerate((0.010, 0.012)):
         record_run(
             conn,
