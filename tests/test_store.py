@@ -271,7 +271,7 @@ def test_report_draws_the_history_of_a_run_recorded_twice(tmp_path: Path) -> Non
     path = tmp_path / "h.sqlite"
     conn = store.open_store(path)
     for k, value in enumerate((0.010, 0.012)):
-        record_run(
+        store.record_run(
             conn,
             make_result(
                 started=f"2026-01-0{k + 1}T00:00:00+00:00",
