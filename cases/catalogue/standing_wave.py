@@ -67,7 +67,7 @@ class StandingWave(Case):
     # The frequency error mixes the O(dx) surface representation with O(Ma^2) compressibility
     # (Ma = sqrt(g d)/c0 = 0.1): about first order until the compressibility floor.
     expected_order = {"omega_relerr": (0.5, 2.0, "surface resolution, then the Ma^2 floor")}
-    convergence_dx = {"standard": (0.02, 0.01, 0.005)}
+    convergence_dx = {"standard": (0.04, 0.02, 0.01), "paper": (0.02, 0.01, 0.005)}
 
     def default_parameters(self) -> dict[str, Any]:
         return {
