@@ -20,7 +20,7 @@ test: $(STAMP)
 
 validate: $(STAMP)
 	$(BIN)/landslide-vv validate --tier $(TIER)
-	@if [ "$(TIER)" != "smoke" ]; then $(BIN)/landslide-vv validate --tier smoke --no-report --quiet; fi
+	@if [ "$(TIER)" != "smoke" ]; then $(BIN)/landslide-vv validate --tier smoke --no-report --no-stability --quiet; fi
 
 # regression gate: smoke self-references and experiment thresholds (exit 1 on a regression)
 check: $(STAMP)

@@ -5,7 +5,9 @@ from __future__ import annotations
 import argparse
 import os
 import sys
+from collections import Counter
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from multiprocessing import get_context
 from pathlib import Path
 
 from cases.case import Case, CaseError
@@ -15,7 +17,12 @@ from cases.gate import DEFAULT_SELF_REFERENCE, DEFAULT_THRESHOLDS, main_check
 from cases.harness import DEFAULT_RUNS, run_case, variant_tag
 from cases.registry import CATALOGUE, get_case
 from cases.show import draw_setup
-from cases.stability import add_stability_parser, cmd_stability
+from cases.stability import (
+    DEFAULT_GRIDS,
+    add_stability_parser,
+    cmd_stability,
+    sweep_grids,
+)
 from reports.store import record_result
 from solver.config import ConfigError
 
@@ -172,7 +179,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
         for call in calls:
             report(_validate_task(*call))
     else:
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        # spawn, not fork: a forked child of a process whose OpenMP threads already ran dies
+        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
             for fut in as_completed([pool.submit(_validate_task, *c) for c in calls]):
                 report(fut.result())
     for name in names:
@@ -181,6 +189,23 @@ def cmd_validate(args: argparse.Namespace) -> int:
         if dxs:
             study = converge(case, dxs, tier=args.tier, runs_dir=runs, progress=False)
             print(format_study(study), flush=True)
+    if not args.no_stability:
+        # the default stability maps (issue: each case's grid at the smoke tier, in minutes)
+        for name in names:
+            if name in DEFAULT_GRIDS:
+                points = sweep_grids(
+                    get_case(name),
+                    DEFAULT_GRIDS[name],
+                    tier="smoke",
+                    runs_dir=runs,
+                    force=args.force,
+                )
+                counts = Counter(p.classification for p in points)
+                print(
+                    f"{name}: stability map of {len(points)} point(s): "
+                    + ", ".join(f"{n} {c}" for c, n in sorted(counts.items())),
+                    flush=True,
+                )
     if not args.no_report:
         from reports.build import build_site
 
@@ -271,6 +296,9 @@ def main(argv: list[str] | None = None) -> int:
     v.add_argument("--site", default=str(DEFAULT_RUNS.parent / "site"))
     v.add_argument("--force", action="store_true")
     v.add_argument("--no-report", action="store_true")
+    v.add_argument(
+        "--no-stability", action="store_true", help="skip the default stability maps (smoke tier)"
+    )
     v.add_argument("--quiet", action="store_true")
     v.add_argument("--history", help="result store (default reports/history.sqlite)")
     v.add_argument(

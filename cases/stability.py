@@ -58,6 +58,14 @@ STABILITY_PREFIX = "stability-"
 # from measured values before a sweep at the standard tier.
 ACCURACY: dict[str, tuple[str, float, str]] = {
     "stratified-column": ("p_relerr_mean_P2", 0.03, "mean relative error at P2 over [2, t_end] s"),
+    # Verification cases (smoke tier, paper settings measured): 2.5 % Poiseuille and 1.1 %
+    # Couette velocity L2 at L/10, 1.2 % Taylor-Green velocity at 0.1 s, 2.3 % standing-wave
+    # frequency, 1.0-1.6 % slope-basin mid-depth pressure; each bound is about twice that.
+    "poiseuille": ("u_l2_rel_max", 0.05, "largest L2 velocity error over the profile times"),
+    "couette": ("u_l2_rel_max", 0.05, "largest L2 velocity error over the profile times"),
+    "taylor-green": ("u_l2_rel_t0.1", 0.03, "L2 velocity error at t = 0.1 s"),
+    "standing-wave": ("omega_relerr", 0.05, "relative error of the angular frequency"),
+    "slope-basin": ("p_relerr_mean_Pmid", 0.03, "mean relative error at the mid-depth probe"),
 }
 
 # The settings every point of a case's sweep starts from (a grid key overrides them). The
@@ -87,6 +95,21 @@ DEFAULT_GRIDS: dict[str, dict[str, dict[str, list[str]]]] = {
         },
         "diffusion": {"density_diffusion": _FORMS},
         "delta": {"delta": ["0", "0.05", "0.1", "0.2"]},
+    },
+    # The channels are viscous-step limited (cfl does not set dt): c0 and delta are the knobs.
+    "poiseuille": {"c0": {"c0": ["1", "2", "4", "8"]}, "delta": {"delta": ["0", "0.1", "0.2"]}},
+    "couette": {"c0": {"c0": ["1", "2", "4", "8"]}, "delta": {"delta": ["0", "0.1", "0.2"]}},
+    "taylor-green": {
+        "cfl": {"cfl": ["0.5", "1.25", "2.0", "2.5", "3.0"]},
+        "c0": {"c0": ["5", "10", "20"]},
+    },
+    "standing-wave": {
+        "cfl": {"cfl": ["0.5", "1.25", "2.0", "2.5", "3.0"]},
+        "c0": {"c0": ["11", "22", "44"]},
+    },
+    "slope-basin": {
+        "cfl": {"cfl": ["0.5", "1.25", "2.0", "2.5", "3.0"]},
+        "slope": {"slope_deg": ["35", "45"]},
     },
 }
 

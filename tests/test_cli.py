@@ -72,8 +72,24 @@ def test_show_draws_the_setup_and_run_writes_vtk(tmp_path):
     assert main(["show", "standing-wave", "--out", str(png)]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     out = tmp_path / "sw"
-    assert main(["run", "standing-wave", "--set", "t_end=0.1", "--vtk", "0.05", "--out",
-                 str(out), "--quiet", "--history", str(tmp_path / "h.sqlite")]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "standing-wave",
+                "--set",
+                "t_end=0.1",
+                "--vtk",
+                "0.05",
+                "--out",
+                str(out),
+                "--quiet",
+                "--history",
+                str(tmp_path / "h.sqlite"),
+            ]
+        )
+        == 0
+    )
     pvd = ET.parse(out / "vtk" / "particles.pvd").getroot()
     files = [d.get("file") for d in pvd.iter("DataSet")]
     assert len(files) == 3
@@ -81,3 +97,33 @@ def test_show_draws_the_setup_and_run_writes_vtk(tmp_path):
     n = int(piece.get("NumberOfPoints"))
     pts = piece.find("Points/DataArray").text.split()
     assert n == 1250 and len(pts) == 3 * n
+
+
+def test_validate_runs_matrix_convergence_and_stability_map_then_reports(tmp_path, capsys):
+    runs, site = tmp_path / "runs", tmp_path / "site"
+    argv = [
+        "validate",
+        "--cases",
+        "poiseuille",
+        "--tier",
+        "smoke",
+        "--runs",
+        str(runs),
+        "--site",
+        str(site),
+        "--history",
+        str(tmp_path / "h.sqlite"),
+        "--quiet",
+        "--jobs",
+        "2",
+    ]
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert "observed order of u_l2_rel_max" in out and "stability map of 7 point(s)" in out
+    assert (runs / "poiseuille" / "converge-smoke" / "default" / "converge.json").exists()
+    page = (site / "index.html").read_text()
+    assert "Stability map" in page and "Convergence and cost" in page
+    # a second validate recomputes nothing
+    stamp = {p: p.stat().st_mtime for p in runs.rglob("result.json")}
+    assert main(argv) == 0
+    assert stamp == {p: p.stat().st_mtime for p in runs.rglob("result.json")}

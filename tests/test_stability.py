@@ -11,6 +11,9 @@ import pytest
 from cases.case import CaseError
 from cases.registry import get_case
 from cases.stability import (
+    ACCURACY,
+    DEFAULT_BASE_SETS,
+    DEFAULT_GRIDS,
     STABLE_ACCURATE,
     STABLE_INACCURATE,
     UNSTABLE,
@@ -207,3 +210,14 @@ def test_cli_sweep_exits_0_with_an_unstable_point_and_writes_the_map(tmp_path, c
 def test_a_finished_run_without_the_accuracy_metric_is_bad_input():
     with pytest.raises(CaseError, match="metric window"):
         point_from_result(_result("ok", None), grid="g", params={}, run_dir="d")
+
+
+@pytest.mark.parametrize("name", sorted(DEFAULT_GRIDS))
+def test_every_default_grid_resolves_and_has_an_accuracy_bound(name):
+    # a grid key the case does not know would only fail when someone runs the sweep
+    case = get_case(name)
+    assert name in ACCURACY
+    for grid in DEFAULT_GRIDS[name].values():
+        for key, values in grid.items():
+            for value in values:
+                case.resolve("smoke", sets={**DEFAULT_BASE_SETS.get(name, {}), key: value})
