@@ -13,6 +13,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from scipy.optimize import curve_fit
 
 from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
 from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
@@ -317,8 +318,6 @@ class StratifiedColumn(Case):
         sel = (t > 0.0) & (t <= 1.5 / deep) if deep > 0 else np.zeros_like(t, bool)
         if np.count_nonzero(sel) < 5:
             return {**out, "rt_growth_rate_per_s": math.nan}
-        from scipy.optimize import curve_fit
-
         try:
             (c, rate), _ = curve_fit(
                 lambda tt, c, s: c * (np.cosh(s * tt) - 1.0),
