@@ -2,7 +2,7 @@
 
 Every function is vectorised with numpy broadcasting over its array arguments (positions and,
 where the solution is transient, times). Units are SI throughout. The regularised mu(I)
-viscosity of SPEC §1.8 lives here as well, because it is the single reference that the 1-D
+viscosity of SPEC §1.8 is offered here (computed by the solver's own kernel) for the 1-D
 finite-element solver (:mod:`cases.fem1d`) and the tests share.
 """
 
@@ -11,6 +11,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import lambertw
+
+from solver.rheology import regularised_viscosity_array
 
 FloatArray = NDArray[np.float64]
 
@@ -288,13 +290,17 @@ def mu_i_viscosity(
     its limit m when ``m gamma_dot < 1e-8`` (where the relative error of the limit is < 1e-8).
     """
     gd, pe = np.broadcast_arrays(np.asarray(gamma_dot, dtype=float), np.asarray(p_e, dtype=float))
-    loaded = pe > 0.0
-    pe_safe = np.where(loaded, pe, 1.0)
-    m_gd = m * gd
-    tiny = m_gd < 1e-8
-    papanastasiou = np.where(tiny, m, -np.expm1(-m_gd) / np.where(tiny, 1.0, gd))
-    inertial = gd * d_s * np.sqrt(rho_star / pe_safe)
-    eta_reg = mu1 * pe_safe * papanastasiou + (mu2 - mu1) * d_s * np.sqrt(rho_star * pe_safe) / (
-        I0 + inertial
+    # one implementation: the solver's own kernel, so the references use the model's rheology
+    eta = regularised_viscosity_array(
+        np.ascontiguousarray(gd, dtype=float),
+        np.ascontiguousarray(pe, dtype=float),
+        d_s,
+        rho_star,
+        mu1,
+        mu2,
+        I0,
+        m,
+        eta_min,
+        eta_max,
     )
-    return np.where(loaded, np.clip(eta_reg, eta_min, eta_max), eta_min)
+    return eta.reshape(gd.shape)

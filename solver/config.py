@@ -25,6 +25,13 @@ DIFFUSION_FORMS: dict[str, int] = {
 
 VISCOUS_WALLS: dict[str, int] = {"free_slip": 0, "no_slip": 1}
 WALL_PENETRATION_POLICIES = ("warn", "stop")
+# SPEC §1.8: which rho* and p_e a granular phase uses; "wetting" grains start dry and switch
+# (irreversibly) to the submerged regime on touching water (SPEC §1.9b, §5.5).
+GRANULAR_REGIMES: dict[str, int] = {"dry": 0, "submerged": 1, "wetting": 2}
+# SPEC §1.9b: A = evolved pore-water density (default), B = hydrostatic below the local water
+# surface, C = the literal reading p_pw = (rho_w0 / rho_0i) p_i.
+PORE_PRESSURE_OPTIONS: dict[str, int] = {"A": 0, "B": 1, "C": 2}
+SHIFTING_MODES = ("off", "one_step", "two_step")
 
 
 class ConfigError(ValueError):
@@ -32,12 +39,61 @@ class ConfigError(ValueError):
 
 
 @dataclass(frozen=True)
+class Granular:
+    """Constants of a granular (mu(I)) phase (SPEC §1.8, §1.12; glass beads by default).
+
+    ``m_s`` is the Papanastasiou exponent m (s); the viscosity is clipped to
+    ``[eta_min_pa_s, eta_max_pa_s]``. ``regime`` picks rho* and p_e (SPEC §1.8-1.9).
+    """
+
+    d_s_m: float
+    rho_grain_kg_m3: float
+    regime: str = "dry"
+    mu1: float = math.tan(math.radians(20.9))
+    mu2: float = math.tan(math.radians(32.76))
+    i0: float = 0.279
+    c_d: float = 0.4
+    m_s: float = 100.0
+    eta_max_pa_s: float = 1.0e3
+    eta_min_pa_s: float = 1.0e-3
+
+    def __post_init__(self) -> None:
+        for name in ("d_s_m", "rho_grain_kg_m3", "i0", "c_d", "m_s", "eta_max_pa_s"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ConfigError(f"granular {name} must be a finite number > 0, got {value!r}")
+        if not 0.0 <= self.mu1 <= self.mu2:
+            raise ConfigError(
+                f"granular mu1, mu2 must satisfy 0 <= mu1 <= mu2, got {self.mu1}, {self.mu2}"
+            )
+        if not 0.0 < self.eta_min_pa_s <= self.eta_max_pa_s:
+            raise ConfigError(
+                f"granular eta_min must lie in (0, eta_max], got {self.eta_min_pa_s}, "
+                f"{self.eta_max_pa_s}"
+            )
+        if self.regime not in GRANULAR_REGIMES:
+            raise ConfigError(
+                f"granular regime={self.regime!r} is unknown; expected one of "
+                f"{sorted(GRANULAR_REGIMES)}"
+            )
+
+    @property
+    def regime_code(self) -> int:
+        return GRANULAR_REGIMES[self.regime]
+
+
+@dataclass(frozen=True)
 class Phase:
-    """A Newtonian phase: reference density ``rho0_kg_m3`` and dynamic viscosity ``eta_pa_s``."""
+    """A phase: reference density ``rho0_kg_m3`` and dynamic viscosity ``eta_pa_s``.
+
+    A Newtonian phase has ``granular=None``; a granular phase carries its mu(I) constants and
+    ``eta_pa_s`` is only its starting viscosity (the rheology sets it every stage).
+    """
 
     name: str
     rho0_kg_m3: float
     eta_pa_s: float
+    granular: Granular | None = None
 
     def __post_init__(self) -> None:
         if not self.rho0_kg_m3 > 0.0:
@@ -48,13 +104,48 @@ class Phase:
 
 @dataclass(frozen=True)
 class Physics:
-    """Which physical terms a scene uses (SPEC §5.6 table)."""
+    """Which physical terms a scene uses (SPEC §5.6 table).
+
+    ``les`` switches on the delta-LES eddy viscosity (Eq. 20, constant ``les_cs``).
+    ``water_phase`` names the ambient water (index into the scene's phases) that the pore
+    pressure and the wetting rule of submerged grains refer to (-1: none). ``friction_mu_w``
+    switches on the momentum-method friction boundary of the granular particles (SPEC §2.5)
+    with that wall friction coefficient (None: off) and energy-loss factor ``friction_d``.
+    ``shifting`` is the particle shifting of SPEC §1.11 (one step, or the two-step procedure
+    for grains under water). ``wetting_water_fraction`` is the water kernel fraction above
+    which a grain counts as wet, ``still_water_level_m`` the level below which it always does
+    (SPEC §1.9b).
+    """
 
     density_diffusion: str = "incremental_same_phase"
     viscous_wall: str = "free_slip"
     gravity_m_s2: tuple[float, float] = (0.0, -9.81)
+    les: bool = False
+    les_cs: float = 0.12
+    water_phase: int = -1
+    pore_pressure: str = "A"
+    friction_mu_w: float | None = None
+    friction_d: float = 0.5
+    shifting: str = "off"
+    wetting_water_fraction: float = 0.05
+    still_water_level_m: float | None = None
 
     def __post_init__(self) -> None:
+        if self.pore_pressure not in PORE_PRESSURE_OPTIONS:
+            raise ConfigError(
+                f"pore_pressure={self.pore_pressure!r} is unknown; expected one of "
+                f"{sorted(PORE_PRESSURE_OPTIONS)}"
+            )
+        if self.shifting not in SHIFTING_MODES:
+            raise ConfigError(
+                f"shifting={self.shifting!r} is unknown; expected one of {SHIFTING_MODES}"
+            )
+        if self.friction_mu_w is not None and not self.friction_mu_w >= 0.0:
+            raise ConfigError(f"friction_mu_w must be >= 0 or None, got {self.friction_mu_w}")
+        if not 0.0 <= self.friction_d <= 1.0:
+            raise ConfigError(f"friction_d must lie in [0, 1], got {self.friction_d}")
+        if not self.les_cs >= 0.0:
+            raise ConfigError(f"les_cs must be >= 0, got {self.les_cs}")
         if self.density_diffusion not in DIFFUSION_FORMS:
             raise ConfigError(
                 f"density_diffusion={self.density_diffusion!r} is unknown; "
@@ -75,6 +166,10 @@ class Physics:
     @property
     def viscous_wall_code(self) -> int:
         return VISCOUS_WALLS[self.viscous_wall]
+
+    @property
+    def pore_pressure_code(self) -> int:
+        return PORE_PRESSURE_OPTIONS[self.pore_pressure]
 
 
 @dataclass(frozen=True)

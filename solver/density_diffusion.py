@@ -75,6 +75,7 @@ def diffusion_gradient(
     vol: np.ndarray,
     phase: np.ndarray,
     kind: np.ndarray,
+    member: np.ndarray,
     nstart: np.ndarray,
     nindex: np.ndarray,
     h: float,
@@ -83,14 +84,16 @@ def diffusion_gradient(
     grad_y: np.ndarray,
     n_owned: int,
 ) -> None:
-    """Renormalised gradient G_i of the diffused field (Eq. 12) for every fluid particle.
+    """Renormalised gradient G_i of the diffused field (Eq. 12) for every fluid member.
 
-    L_i is built over the same neighbour set as the sum, so that G is exact for a linear field
-    even where the form's neighbour set is truncated (interface, wall).
+    Only particles with ``member`` set take part (all, for the density; water, wet grains and
+    ghosts for the pore water of SPEC §1.9b). L_i is built over the same neighbour set as the
+    sum, so that G is exact for a linear field even where the set is truncated (interface,
+    wall).
     """
     s2 = 4.0 * h * h
     for i in prange(n_owned):
-        if kind[i] != KIND_FLUID:
+        if kind[i] != KIND_FLUID or not member[i]:
             continue
         fi = field[i]
         b11 = 0.0
@@ -100,7 +103,7 @@ def diffusion_gradient(
         sy = 0.0
         for k in range(nstart[i], nstart[i + 1]):
             j = nindex[k]
-            if not includes(mode, kind[j], phase[i], phase[j]):
+            if not (member[j] and includes(mode, kind[j], phase[i], phase[j])):
                 continue
             rx = x[i] - x[j]
             ry = y[i] - y[j]

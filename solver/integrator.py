@@ -6,18 +6,36 @@ Stage 1 evaluates the diffusion term D once from Y^n and freezes it for the step
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
 import numpy as np
 from numba import njit, prange
 
-from .config import Numerics, Physics
-from .density_diffusion import diffused_field_array, diffusion_gradient, is_corrected
+from .config import ConfigError, Numerics, Phase, Physics
+from .density_diffusion import (
+    INCREMENTAL,
+    diffused_field_array,
+    diffusion_gradient,
+    is_corrected,
+)
+from .effective_viscosity import T_GRANULAR, phase_table, update_viscosity
 from .eos import update_pressure_and_volume
+from .friction import apply_friction
+from .geometry import Wall, segment_table
 from .neighbours import NeighbourList, build_neighbour_list, sort_by_cell
 from .particles import KIND_FLUID, ParticleSet
 from .periodic import image_sources, refresh_field, refresh_positions, wrap
+from .pore_pressure import (
+    OPTION_A,
+    OPTION_B,
+    fill_pore_pressure,
+    local_water_surface,
+    pore_field,
+    wet_grains,
+)
 from .rates import fluid_rates
+from .shifting import ShiftingParameters, ShiftReport, shift_particles
 from .walls import update_ghosts
 
 
@@ -62,9 +80,17 @@ def rk4_update(
     ku: np.ndarray,
     kv: np.ndarray,
     kr: np.ndarray,
+    rw0: np.ndarray,
+    rho_w: np.ndarray,
+    drho_w: np.ndarray,
+    kw: np.ndarray,
     n_owned: int,
 ) -> None:
-    """Accumulate stage ``stage`` (0..3) and move to the next stage state or to Y^{n+1}."""
+    """Accumulate stage ``stage`` (0..3) and move to the next stage state or to Y^{n+1}.
+
+    The state is (r, u, rho, rho_w) of every physical particle (SPEC §4.1); rho_w only moves
+    where the rate pass gave it a rate (wet grains of pore option A).
+    """
     for i in prange(n_owned):
         if kind[i] != KIND_FLUID:
             continue
@@ -73,18 +99,21 @@ def rk4_update(
         ru = ax[i]
         rv = ay[i]
         rr = drho[i]
+        rw = drho_w[i]
         if stage == 0:
             kx[i] = rx
             ky[i] = ry
             ku[i] = ru
             kv[i] = rv
             kr[i] = rr
+            kw[i] = rw
         else:
             kx[i] += weight * rx
             ky[i] += weight * ry
             ku[i] += weight * ru
             kv[i] += weight * rv
             kr[i] += weight * rr
+            kw[i] += weight * rw
         if stage < 3:
             a = shift * dt
             x[i] = x0[i] + a * rx
@@ -92,6 +121,7 @@ def rk4_update(
             u[i] = u0[i] + a * ru
             v[i] = v0[i] + a * rv
             rho[i] = r0[i] + a * rr
+            rho_w[i] = rw0[i] + a * rw
         else:
             a = dt / 6.0
             x[i] = x0[i] + a * kx[i]
@@ -99,6 +129,7 @@ def rk4_update(
             u[i] = u0[i] + a * ku[i]
             v[i] = v0[i] + a * kv[i]
             rho[i] = r0[i] + a * kr[i]
+            rho_w[i] = rw0[i] + a * kw[i]
 
 
 @dataclass
@@ -125,6 +156,17 @@ class Workspace:
     ku: np.ndarray
     kv: np.ndarray
     kr: np.ndarray
+    rw0: np.ndarray
+    kw: np.ndarray
+    drho_w: np.ndarray
+    p_pore: np.ndarray
+    field_w: np.ndarray
+    pore_grad_x: np.ndarray
+    pore_grad_y: np.ndarray
+    diffusion_w: np.ndarray
+    water_fraction: np.ndarray
+    friction_x: np.ndarray
+    friction_y: np.ndarray
 
     @classmethod
     def allocate(cls, n: int) -> Workspace:
@@ -136,7 +178,8 @@ class RK4Integrator:
 
     ``particles`` holds the owned particles. With periodic sides the kernels work on a larger
     set (owned first, then images); ``particles`` then holds views of its first part, so what
-    the kernels write is what every caller sees.
+    the kernels write is what every caller sees. ``phases`` (the scene's) say which phases are
+    granular; ``walls`` are what the friction boundary of granular particles acts against.
     """
 
     def __init__(
@@ -146,18 +189,47 @@ class RK4Integrator:
         numerics: Numerics,
         bounds: tuple[float, float, float, float],
         periodic: tuple[bool, bool] = (False, False),
+        phases: Sequence[Phase] = (),
+        walls: Sequence[Wall] = (),
+        shifting: ShiftingParameters | None = None,
     ) -> None:
         self.particles = particles
         self.physics = physics
         self.numerics = numerics
         self.bounds = bounds
         self.periodic = periodic
+        self.phases = list(phases)
+        self.shifting = shifting or ShiftingParameters()
+        self.segments = segment_table(list(walls)) if walls else np.zeros((0, 7))
+        self.table = phase_table(self.phases, physics.water_phase)
+        self.granular = np.ascontiguousarray(self.table[:, T_GRANULAR] > 0.0)
+        regimes = {ph.granular.regime for ph in self.phases if ph.granular is not None}
+        self.has_granular = bool(regimes)
+        self.viscosity_pass = self.has_granular or physics.les
+        self.pore = physics.water_phase >= 0 and bool(regimes & {"submerged", "wetting"})
+        if self.pore and physics.water_phase >= len(self.phases):
+            raise ConfigError(
+                f"water_phase {physics.water_phase} names no phase (the scene has "
+                f"{len(self.phases)})"
+            )
+        self.rho_w0 = self.phases[physics.water_phase].rho0_kg_m3 if self.pore else 0.0
+        submerged = [
+            k
+            for k, ph in enumerate(self.phases)
+            if ph.granular is not None and ph.granular.regime == "submerged"
+        ]
+        if submerged:
+            particles.wet[np.isin(particles.phase, submerged) & (particles.kind == KIND_FLUID)] = 1
         self.full = particles
         self.n_owned = len(particles)
         self.origin = np.zeros(0, np.int64)
         self.shift_x = np.zeros(0)
         self.shift_y = np.zeros(0)
         self.work = Workspace.allocate(len(particles))
+        self.members = np.ones(len(particles), np.uint8)
+        self.pore_member = np.zeros(len(particles), np.uint8)
+        self.surface = np.full(1, -np.inf)
+        self.last_shift: ShiftReport | None = None
         self.neighbours: NeighbourList = self.rebin()
 
     def _cell_bounds(self) -> tuple[float, float, float, float]:
@@ -197,6 +269,8 @@ class RK4Integrator:
             self.full = pt
         if len(self.work.p) != len(self.full):
             self.work = Workspace.allocate(len(self.full))
+            self.members = np.ones(len(self.full), np.uint8)
+            self.pore_member = np.zeros(len(self.full), np.uint8)
         self.neighbours = build_neighbour_list(
             self.full.x, self.full.y, self._cell_bounds(), num.support_m, num.skin, self.n_owned
         )
@@ -206,6 +280,36 @@ class RK4Integrator:
         """Copy owned values to the images (no-op without periodic sides)."""
         for a in arrays:
             refresh_field(a, self.origin, self.n_owned)
+
+    def _fill_pore_pressure(self) -> None:
+        pt, wk, num, phy = self.full, self.work, self.numerics, self.physics
+        option = phy.pore_pressure_code
+        x0 = self.bounds[0]
+        if option == OPTION_B:
+            n_bins = int(np.ceil((self.bounds[1] - x0) / num.dx_m)) + 1
+            water = (pt.kind == KIND_FLUID) & (pt.phase == phy.water_phase)
+            self.surface = local_water_surface(pt.x, pt.y, water, x0, num.dx_m, n_bins)
+        fill_pore_pressure(
+            option,
+            pt.x,
+            pt.y,
+            wk.p,
+            pt.rho_w,
+            pt.rho0,
+            pt.kind,
+            pt.phase,
+            pt.wet,
+            self.granular,
+            phy.water_phase,
+            self.rho_w0,
+            num.c0_m_s,
+            float(np.hypot(*phy.gravity_m_s2)),
+            self.surface,
+            x0,
+            num.dx_m,
+            wk.p_pore,
+            self.n_owned,
+        )
 
     def evaluate(self, first_stage: bool) -> None:
         """Rates at the current state; at the first stage also the frozen diffusion D."""
@@ -218,9 +322,11 @@ class RK4Integrator:
         update_pressure_and_volume(
             pt.rho, pt.rho0, pt.mass, pt.kind, c0, num.eos_gamma, wk.p, pt.vol, n
         )
+        if self.pore:
+            self._fill_pore_pressure()
         if images:
             refresh_positions(pt.x, pt.y, self.origin, self.shift_x, self.shift_y, n)
-            self._refresh(pt.u, pt.v, pt.rho, pt.vol, wk.p)
+            self._refresh(pt.u, pt.v, pt.rho, pt.vol, wk.p, wk.p_pore, pt.rho_w)
         update_ghosts(
             pt.x,
             pt.y,
@@ -233,6 +339,8 @@ class RK4Integrator:
             pt.ny,
             pt.uw,
             pt.vw,
+            pt.awx,
+            pt.awy,
             nl.start,
             nl.index,
             h,
@@ -244,10 +352,58 @@ class RK4Integrator:
             wk.uvy,
             wk.grad_x,
             wk.grad_y,
+            self.pore,
+            pt.phase,
+            pt.wet,
+            phy.water_phase,
+            self.rho_w0,
+            wk.p_pore,
+            wk.pore_grad_x,
+            wk.pore_grad_y,
             n,
         )
         if images:
-            self._refresh(wk.p, wk.uvx, wk.uvy, wk.grad_x, wk.grad_y)
+            self._refresh(
+                wk.p,
+                wk.uvx,
+                wk.uvy,
+                wk.grad_x,
+                wk.grad_y,
+                wk.p_pore,
+                wk.pore_grad_x,
+                wk.pore_grad_y,
+            )
+        if self.viscosity_pass:
+            cs_l = phy.les_cs * 2.0 * h if phy.les else 0.0
+            update_viscosity(
+                pt.x,
+                pt.y,
+                pt.u,
+                pt.v,
+                pt.rho,
+                wk.p,
+                wk.p_pore,
+                pt.vol,
+                pt.kind,
+                pt.phase,
+                pt.wet,
+                wk.uvx,
+                wk.uvy,
+                nl.start,
+                nl.index,
+                h,
+                self.table,
+                phy.water_phase,
+                cs_l * cs_l,
+                pt.eta,
+                pt.gdot,
+                pt.pe,
+                pt.phi_p,
+                wk.water_fraction,
+                n,
+            )
+            if images:
+                self._refresh(pt.eta)
         diffuse = first_stage and mode != 0 and num.delta > 0.0
         if diffuse:
             diffused_field_array(pt.rho, pt.rho0, wk.p, pt.kind, c0, mode, wk.field, n)
@@ -261,6 +417,7 @@ class RK4Integrator:
                     pt.vol,
                     pt.phase,
                     pt.kind,
+                    self.members,
                     nl.start,
                     nl.index,
                     h,
@@ -271,6 +428,43 @@ class RK4Integrator:
                 )
                 if images:
                     self._refresh(wk.grad_x, wk.grad_y)
+        pore_a = self.pore and phy.pore_pressure_code == OPTION_A
+        if pore_a and first_stage and num.delta > 0.0:
+            pore_field(
+                pt.rho,
+                pt.rho0,
+                pt.rho_w,
+                wk.p_pore,
+                pt.kind,
+                pt.phase,
+                pt.wet,
+                phy.water_phase,
+                self.rho_w0,
+                c0,
+                wk.field_w,
+                self.pore_member,
+                n,
+            )
+            if images:
+                self._refresh(wk.field_w, self.pore_member)
+            diffusion_gradient(
+                pt.x,
+                pt.y,
+                wk.field_w,
+                pt.vol,
+                pt.phase,
+                pt.kind,
+                self.pore_member,
+                nl.start,
+                nl.index,
+                h,
+                INCREMENTAL,
+                wk.pore_grad_x,
+                wk.pore_grad_y,
+                n,
+            )
+            if images:
+                self._refresh(wk.pore_grad_x, wk.pore_grad_y)
         fluid_rates(
             pt.x,
             pt.y,
@@ -302,6 +496,15 @@ class RK4Integrator:
             wk.ax,
             wk.ay,
             wk.drho,
+            pore_a,
+            pt.wet,
+            self.pore_member,
+            wk.field_w,
+            wk.pore_grad_x,
+            wk.pore_grad_y,
+            wk.diffusion_w,
+            pt.rho_w,
+            wk.drho_w,
             n,
         )
 
@@ -316,7 +519,8 @@ class RK4Integrator:
         return time_step(self.numerics, nu_max, acc_max)
 
     def step(self, dt_cap: float) -> tuple[float, str]:
-        """One RK4 step with ``dt = min(stable dt, dt_cap)``; returns (dt, limiter)."""
+        """One RK4 step with ``dt = min(stable dt, dt_cap)``, then the post-step corrections
+        (friction boundary, shifting, wetting; SPEC §4.1 steps 6-8); returns (dt, limiter)."""
         pt, wk, n = self.full, self.work, self.n_owned
         for dst, src in (
             (wk.x0, pt.x),
@@ -324,6 +528,7 @@ class RK4Integrator:
             (wk.u0, pt.u),
             (wk.v0, pt.v),
             (wk.r0, pt.rho),
+            (wk.rw0, pt.rho_w),
         ):
             dst[:n] = src[:n]
         self.evaluate(first_stage=True)
@@ -357,6 +562,94 @@ class RK4Integrator:
                 wk.ku,
                 wk.kv,
                 wk.kr,
+                wk.rw0,
+                pt.rho_w,
+                wk.drho_w,
+                wk.kw,
                 n,
             )
+        self.post_step(dt)
         return dt, limiter
+
+    def post_step(self, dt: float) -> None:
+        """Friction boundary (SPEC §2.5), shifting (§1.11) and wetting (§1.9b) after a step."""
+        pt, wk, nl, num, phy = self.full, self.work, self.neighbours, self.numerics, self.physics
+        n = self.n_owned
+        if self.has_granular and phy.friction_mu_w is not None and len(self.segments):
+            apply_friction(
+                pt.x,
+                pt.y,
+                pt.u,
+                pt.v,
+                pt.mass,
+                pt.kind,
+                pt.phase,
+                self.granular,
+                self.segments,
+                num.h_m,
+                num.dx_m,
+                phy.friction_mu_w,
+                phy.friction_d,
+                dt,
+                wk.friction_x,
+                wk.friction_y,
+                n,
+            )
+        if phy.shifting != "off":
+            fluid = pt.kind[:n] == KIND_FLUID
+            u_max = float(np.sqrt(np.max(pt.u[:n][fluid] ** 2 + pt.v[:n][fluid] ** 2, initial=0.0)))
+            if phy.shifting == "one_step":
+                steps = [(fluid, np.ones(len(pt), bool))]
+            else:
+                grain = self.granular[np.maximum(pt.phase, 0)] & (pt.kind == KIND_FLUID)
+                ghost = pt.kind != KIND_FLUID
+                steps = [(grain[:n], grain | ghost), (fluid & ~grain[:n], np.ones(len(pt), bool))]
+            self.last_shift = shift_particles(
+                pt.x,
+                pt.y,
+                pt.vol,
+                pt.kind,
+                pt.phase,
+                nl.start,
+                nl.index,
+                num.h_m,
+                num.dx_m,
+                dt,
+                u_max,
+                steps,
+                self.shifting,
+            )
+        wetting = [
+            k
+            for k, ph in enumerate(self.phases)
+            if ph.granular is not None and ph.granular.regime == "wetting"
+        ]
+        if self.pore and wetting:
+            dry = (pt.kind[:n] == KIND_FLUID) & np.isin(pt.phase[:n], wetting) & (pt.wet[:n] == 0)
+            level = phy.still_water_level_m
+            touch = wk.water_fraction[:n] > phy.wetting_water_fraction
+            if level is not None:
+                touch |= pt.y[:n] < level
+            new = np.flatnonzero(dry & touch)
+            if len(new):
+                update_pressure_and_volume(
+                    pt.rho, pt.rho0, pt.mass, pt.kind, num.c0_m_s, num.eos_gamma, wk.p, pt.vol, n
+                )
+                wet_grains(
+                    new,
+                    pt.x,
+                    pt.y,
+                    wk.p,
+                    pt.vol,
+                    pt.rho0,
+                    pt.kind,
+                    pt.phase,
+                    nl.start,
+                    nl.index,
+                    num.h_m,
+                    phy.water_phase,
+                    self.rho_w0,
+                    num.c0_m_s,
+                    pt.rho_w,
+                    pt.wet,
+                )

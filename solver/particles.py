@@ -19,8 +19,12 @@ class ParticleSet:
     """Flat float64/int arrays of equal length.
 
     ``eta`` is the dynamic viscosity (Pa s) of each particle; ``nx, ny`` are ghost normals into
-    the fluid; ``uw, vw`` the wall velocity at a ghost; ``vol`` is m/rho for fluid particles and
-    dx^2 for ghosts (SPEC §0).
+    the fluid; ``uw, vw`` the wall velocity at a ghost and ``awx, awy`` its acceleration (a
+    rigid body's, Eq. 36); ``body`` the rigid body a ghost belongs to (-1: fixed wall, and
+    every physical particle); ``vol`` is m/rho for fluid particles and dx^2 for ghosts (SPEC §0).
+    Granular particles carry the pore-water density ``rho_w`` (SPEC §1.9b; 0 where unused), the
+    irreversible ``wet`` flag, and the diagnostics of the last stage: effective pressure ``pe``,
+    shear rate ``gdot`` (SPEC E5) and granular volume fraction ``phi_p`` (Eq. 13).
     """
 
     x: np.ndarray
@@ -39,6 +43,14 @@ class ParticleSet:
     phase: np.ndarray
     kind: np.ndarray
     ids: np.ndarray
+    awx: np.ndarray
+    awy: np.ndarray
+    body: np.ndarray
+    rho_w: np.ndarray
+    wet: np.ndarray
+    pe: np.ndarray
+    gdot: np.ndarray
+    phi_p: np.ndarray
 
     def __post_init__(self) -> None:
         n = len(self.x)
@@ -109,4 +121,12 @@ def make_particles(
             np.int8
         ),
         ids=np.arange(nf + ng, dtype=np.int64),
+        awx=np.zeros(nf + ng),
+        awy=np.zeros(nf + ng),
+        body=np.full(nf + ng, -1, dtype=np.int32),
+        rho_w=np.zeros(nf + ng),
+        wet=np.zeros(nf + ng, dtype=np.int8),
+        pe=np.zeros(nf + ng),
+        gdot=np.zeros(nf + ng),
+        phi_p=np.zeros(nf + ng),
     )

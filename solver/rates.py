@@ -49,14 +49,25 @@ def fluid_rates(
     ax: np.ndarray,
     ay: np.ndarray,
     drho: np.ndarray,
+    pore: bool,
+    wet: np.ndarray,
+    pore_member: np.ndarray,
+    field_w: np.ndarray,
+    pore_grad_x: np.ndarray,
+    pore_grad_y: np.ndarray,
+    diffusion_w: np.ndarray,
+    rho_w: np.ndarray,
+    drho_w: np.ndarray,
     n_owned: int,
 ) -> None:
-    """Accelerations (Eq. 17) and density rates (Eq. 6).
+    """Accelerations (Eq. 17), density rates (Eq. 6) and pore-water density rates (§1.9b A).
 
     With ``refresh_diffusion`` the diffusion term D_i (Eq. 6) of the diffused ``field`` is
     evaluated in the same pass and stored in ``diffusion``, which later stages reuse (frozen D).
     Ghost neighbours show ``(uw, vw)`` to continuity, ``(uvx, uvy)`` to viscosity and take the
-    viscosity of i.
+    viscosity of i. With ``pore`` a wet grain's pore water shares the mixture's volumetric
+    strain, ``drho_w/dt = -rho_w div + D^w``, where D^w is the frozen incremental diffusion of
+    ``field_w`` (delta-rho_w) over the pore members (water, wet grains, ghosts).
     """
     s2 = 4.0 * h * h
     diffuse = refresh_diffusion and mode != NONE and delta > 0.0
@@ -65,6 +76,10 @@ def fluid_rates(
     for i in prange(n_owned):
         if kind[i] != KIND_FLUID:
             continue
+        pore_i = pore and wet[i] != 0
+        diffuse_w = pore_i and refresh_diffusion and delta > 0.0
+        fwi = field_w[i]
+        dsum_w = 0.0
         ui = u[i]
         vi = v[i]
         pi = p[i]
@@ -109,6 +124,22 @@ def fluid_rates(
                     fv,
                     corrected,
                 )
+            if diffuse_w and pore_member[j]:
+                dsum_w += diffusion_pair(
+                    field_w[j] - fwi,
+                    pore_grad_x[i] + pore_grad_x[j],
+                    pore_grad_y[i] + pore_grad_y[j],
+                    rx,
+                    ry,
+                    fv,
+                    True,
+                )
+        if pore_i:
+            if refresh_diffusion:
+                diffusion_w[i] = dcoef * dsum_w
+            drho_w[i] = -rho_w[i] * div + diffusion_w[i]
+        else:
+            drho_w[i] = 0.0
         if diffuse:
             diffusion[i] = dcoef * dsum
         elif refresh_diffusion:

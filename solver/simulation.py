@@ -31,6 +31,7 @@ from .eos import pressure_array
 from .geometry import Wall, segment_table, signed_distance_many
 from .integrator import RK4Integrator
 from .particles import KIND_FLUID, ParticleSet
+from .shifting import ShiftingParameters
 
 # Steps between energy checks: an acoustic instability grows over hundreds of steps, and the
 # check costs a pass over the particles.
@@ -54,11 +55,13 @@ class Scene:
     phases: list[Phase]
     name: str = "scene"
     periodic: tuple[bool, bool] = (False, False)
+    shifting: ShiftingParameters | None = None
 
 
 @dataclass(frozen=True)
 class ParticleView:
-    """Copies of the fluid particles' fields at one time (pressure from the EOS)."""
+    """Copies of the fluid particles' fields at one time (pressure from the EOS; viscosity,
+    effective pressure and shear rate of the last stage evaluated)."""
 
     t: float
     step: int
@@ -73,6 +76,10 @@ class ParticleView:
     phase: np.ndarray
     ids: np.ndarray
     h: float
+    eta: np.ndarray
+    pe: np.ndarray
+    gdot: np.ndarray
+    wet: np.ndarray
 
     @classmethod
     def of(cls, pt: ParticleSet, t: float, step: int, numerics: Numerics) -> ParticleView:
@@ -93,6 +100,10 @@ class ParticleView:
             phase=pt.phase[f].copy(),
             ids=pt.ids[f].copy(),
             h=numerics.h_m,
+            eta=pt.eta[f].copy(),
+            pe=pt.pe[f].copy(),
+            gdot=pt.gdot[f].copy(),
+            wet=pt.wet[f].copy(),
         )
 
 
@@ -215,7 +226,9 @@ def simulate(
         penetrated: set[int] = set()
     pt0 = scene.particles
     num, phy = scene.numerics, scene.physics
-    integ = RK4Integrator(pt0, phy, num, scene.bounds, scene.periodic)
+    integ = RK4Integrator(
+        pt0, phy, num, scene.bounds, scene.periodic, scene.phases, scene.walls, scene.shifting
+    )
     seg = segment_table(scene.walls)
     times = _sample_times(observers, t_end)
     cursor = {id(o): 0 for o in observers}

@@ -1,7 +1,10 @@
 """Fixed ghost (dummy) wall particles: pressure by paper Eq. 36 and velocities (SPEC §2.2-2.3).
 
 ``p_s = [sum_f p_f W_sf + (g - a_s) . sum_f rho_f r_sf W_sf] / sum_f W_sf`` with
-``r_sf = r_s - r_f`` (erratum E14: a dot product); ``a_s = 0`` for fixed walls.
+``r_sf = r_s - r_f`` (erratum E14: a dot product); ``a_s = 0`` for fixed walls and the rigid
+body's acceleration at the ghost for the particles of a moving body (SPEC §3). With submerged
+grains the same extrapolation of the pore-water pressure (``p_f -> p_pw,f``, ``rho_f -> rho_w0``,
+over water and wet grains) gives the ghosts' pore pressure (SPEC §2.2, §1.9b).
 """
 
 from __future__ import annotations
@@ -44,6 +47,8 @@ def update_ghosts(
     ny: np.ndarray,
     uw: np.ndarray,
     vw: np.ndarray,
+    awx: np.ndarray,
+    awy: np.ndarray,
     nstart: np.ndarray,
     nindex: np.ndarray,
     h: float,
@@ -55,12 +60,22 @@ def update_ghosts(
     uvy: np.ndarray,
     grad_x: np.ndarray,
     grad_y: np.ndarray,
+    pore: bool,
+    phase: np.ndarray,
+    wet: np.ndarray,
+    water_phase: int,
+    rho_w0: float,
+    p_pore: np.ndarray,
+    pore_grad_x: np.ndarray,
+    pore_grad_y: np.ndarray,
     n_owned: int,
 ) -> None:
     """Ghost pressure (Eq. 36), viscous velocity and hydrostatic delta-rho gradient.
 
-    ``grad`` receives ``G_s = rho_bar_s g / c0^2`` (SPEC §1.5: the gradient Eq. 36 assumes),
-    which the incremental diffusion uses for ghost neighbours.
+    ``grad`` receives ``G_s = rho_bar_s (g - a_s) / c0^2`` (SPEC §1.5: the gradient Eq. 36
+    assumes), which the incremental diffusion uses for ghost neighbours. With ``pore`` the
+    ghost pore pressure goes to ``p_pore`` and its gradient ``rho_w0 (g - a_s)/c0^2`` to
+    ``pore_grad``.
     """
     s2 = 4.0 * h * h
     for s in prange(n_owned):
@@ -73,6 +88,10 @@ def update_ghosts(
         su = 0.0
         sv = 0.0
         srho = 0.0
+        pw = 0.0
+        pp = 0.0
+        prx = 0.0
+        pry = 0.0
         for k in range(nstart[s], nstart[s + 1]):
             f = nindex[k]
             if kind[f] != KIND_FLUID:
@@ -90,8 +109,19 @@ def update_ghosts(
             su += u[f] * wsf
             sv += v[f] * wsf
             srho += rho[f] * wsf
+            if pore and (phase[f] == water_phase or wet[f] != 0):
+                pw += wsf
+                pp += p_pore[f] * wsf
+                prx += rx * wsf
+                pry += ry * wsf
+        ex = gx - awx[s]
+        ey = gy - awy[s]
+        if pore:
+            p_pore[s] = (pp + rho_w0 * (ex * prx + ey * pry)) / pw if pw > 0.0 else 0.0
+            pore_grad_x[s] = rho_w0 * ex / (c0 * c0)
+            pore_grad_y[s] = rho_w0 * ey / (c0 * c0)
         if sw > 0.0:
-            p[s] = (sp + gx * srx + gy * sry) / sw
+            p[s] = (sp + ex * srx + ey * sry) / sw
             ut = su / sw
             vt = sv / sw
             rbar = srho / sw
@@ -101,5 +131,5 @@ def update_ghosts(
             vt = vw[s]
             rbar = 0.0
         uvx[s], uvy[s] = viscous_ghost_velocity(ut, vt, uw[s], vw[s], nx[s], ny[s], mode)
-        grad_x[s] = rbar * gx / (c0 * c0)
-        grad_y[s] = rbar * gy / (c0 * c0)
+        grad_x[s] = rbar * ex / (c0 * c0)
+        grad_y[s] = rbar * ey / (c0 * c0)

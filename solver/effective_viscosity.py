@@ -1,0 +1,179 @@
+"""The per-stage viscosity pass: strain rate, effective pressure, mu(I) and LES (SPEC §1.7-1.10).
+
+One traversal of the neighbours of every physical particle gathers what the viscosity needs:
+the renormalisation matrix and velocity-gradient sums (Eqs. 22-23, ghosts showing their viscous
+velocity), the Shepard averages of the total and pore-water pressures (Eq. 28, §1.9b; j = i
+included, ghosts included) and the granular and water kernel fractions (Eq. 13, the wetting
+rule). It then sets ``eta_i = eta_phys,i + mu_t,i``: the phase's Newtonian value or the
+regularised mu(I) viscosity of a granular particle (Eq. 27), plus the LES eddy viscosity
+(Eq. 20). Scenes with neither granular phases nor LES skip the pass.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+from numba import njit, prange
+
+from .config import GRANULAR_REGIMES, Phase
+from .kernels import dw_over_r, w
+from .les import eddy_viscosity
+from .particles import KIND_FLUID
+from .renormalisation import guarded_inverse
+from .rheology import regularised_viscosity
+from .strain_rate import shear_rate
+
+# Columns of the per-phase table the kernel reads.
+T_GRANULAR, T_REGIME, T_DS, T_RHO_DRY, T_RHO_SUB, T_MU1, T_MU2, T_I0, T_M, T_EMIN, T_EMAX, T_ETA = (
+    range(12)
+)
+DRY = GRANULAR_REGIMES["dry"]
+SUBMERGED = GRANULAR_REGIMES["submerged"]
+WETTING = GRANULAR_REGIMES["wetting"]
+
+
+def phase_table(phases: Sequence[Phase], water_phase: int) -> np.ndarray:
+    """Per-phase constants (rows: phases; columns T_*) for :func:`update_viscosity`.
+
+    Submerged grains use ``rho* = c_d rho_w`` of the ambient water phase (SPEC §1.8).
+    """
+    rho_water = phases[water_phase].rho0_kg_m3 if water_phase >= 0 else 0.0
+    table = np.zeros((max(len(phases), 1), 12))
+    for k, ph in enumerate(phases):
+        table[k, T_ETA] = ph.eta_pa_s
+        g = ph.granular
+        if g is None:
+            continue
+        table[k, :T_ETA] = (
+            1.0,
+            g.regime_code,
+            g.d_s_m,
+            g.rho_grain_kg_m3,
+            g.c_d * rho_water,
+            g.mu1,
+            g.mu2,
+            g.i0,
+            g.m_s,
+            g.eta_min_pa_s,
+            g.eta_max_pa_s,
+        )
+    return table
+
+
+@njit(inline="always", cache=True)
+def is_submerged(regime: int, wet: int) -> bool:
+    """Submerged regime (rho* = c_d rho_w, p_e net of pore pressure) for this grain."""
+    return regime == SUBMERGED or (regime == WETTING and wet != 0)
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def update_viscosity(
+    x: np.ndarray,
+    y: np.ndarray,
+    u: np.ndarray,
+    v: np.ndarray,
+    rho: np.ndarray,
+    p: np.ndarray,
+    p_pore: np.ndarray,
+    vol: np.ndarray,
+    kind: np.ndarray,
+    phase: np.ndarray,
+    wet: np.ndarray,
+    uvx: np.ndarray,
+    uvy: np.ndarray,
+    nstart: np.ndarray,
+    nindex: np.ndarray,
+    h: float,
+    table: np.ndarray,
+    water_phase: int,
+    cs_l_squared: float,
+    eta: np.ndarray,
+    gdot: np.ndarray,
+    pe: np.ndarray,
+    phi_p: np.ndarray,
+    water_fraction: np.ndarray,
+    n_owned: int,
+) -> None:
+    """Set eta (and the diagnostics gdot, pe, phi_p, water_fraction) of every fluid particle.
+
+    ``p_pore`` is the pressure that the pore-water average sees: the pore pressure of a wet
+    grain, the pressure of a water particle, the pore ghost pressure of a ghost, 0 otherwise.
+    """
+    s2 = 4.0 * h * h
+    w0 = w(0.0, h)
+    for i in prange(n_owned):
+        if kind[i] != KIND_FLUID:
+            continue
+        ph = phase[i]
+        ui = u[i]
+        vi = v[i]
+        b11 = 0.0
+        b12 = 0.0
+        b22 = 0.0
+        t11 = 0.0
+        t12 = 0.0
+        t21 = 0.0
+        t22 = 0.0
+        wv_self = w0 * vol[i]
+        sw = wv_self
+        sp = p[i] * wv_self
+        spp = p_pore[i] * wv_self
+        phys = wv_self
+        gran = wv_self if table[ph, T_GRANULAR] > 0.0 else 0.0
+        water = wv_self if ph == water_phase else 0.0
+        for k in range(nstart[i], nstart[i + 1]):
+            j = nindex[k]
+            rx = x[i] - x[j]
+            ry = y[i] - y[j]
+            r2 = rx * rx + ry * ry
+            if r2 >= s2:
+                continue
+            r = np.sqrt(r2)
+            fv = dw_over_r(r, h) * vol[j]
+            wv = w(r, h) * vol[j]
+            b11 -= rx * rx * fv
+            b12 -= rx * ry * fv
+            b22 -= ry * ry * fv
+            if kind[j] == KIND_FLUID:
+                du = u[j] - ui
+                dv = v[j] - vi
+                phys += wv
+                if table[phase[j], T_GRANULAR] > 0.0:
+                    gran += wv
+                elif phase[j] == water_phase:
+                    water += wv
+            else:
+                du = uvx[j] - ui
+                dv = uvy[j] - vi
+            t11 += du * rx * fv
+            t12 += du * ry * fv
+            t21 += dv * rx * fv
+            t22 += dv * ry * fv
+            sw += wv
+            sp += p[j] * wv
+            spp += p_pore[j] * wv
+        l11, l12, l22 = guarded_inverse(b11, b12, b22)
+        g = shear_rate(t11, t12, t21, t22, l11, l12, l22)
+        gdot[i] = g
+        phi_p[i] = gran / phys
+        water_fraction[i] = water / phys
+        e = table[ph, T_ETA]
+        if table[ph, T_GRANULAR] > 0.0:
+            submerged = is_submerged(int(table[ph, T_REGIME]), wet[i])
+            p_eff = (sp - spp) / sw if submerged else sp / sw
+            p_eff = max(p_eff, 0.0)
+            pe[i] = p_eff
+            e = regularised_viscosity(
+                g,
+                p_eff,
+                table[ph, T_DS],
+                table[ph, T_RHO_SUB] if submerged else table[ph, T_RHO_DRY],
+                table[ph, T_MU1],
+                table[ph, T_MU2],
+                table[ph, T_I0],
+                table[ph, T_M],
+                table[ph, T_EMIN],
+                table[ph, T_EMAX],
+            )
+        eta[i] = e + eddy_viscosity(rho[i], g, cs_l_squared)
