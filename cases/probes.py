@@ -57,7 +57,8 @@ class PressureProbes:
 
 
 class Snapshots:
-    """Every fluid particle's position, velocity, density, pressure and phase at ``times``."""
+    """Every fluid particle's position, velocity, density, pressure, phase, viscosity and
+    effective pressure at ``times``."""
 
     def __init__(self, times: np.ndarray) -> None:
         self.times = np.asarray(times, dtype=float)
@@ -74,6 +75,8 @@ class Snapshots:
                 "rho_kg_m3": view.rho,
                 "p_pa": view.p,
                 "phase": view.phase,
+                "eta_pa_s": view.eta,
+                "pe_pa": view.pe,
             }
         )
 
@@ -159,3 +162,58 @@ class ModeAmplitude:
 
     def frame(self) -> pd.DataFrame:
         return pd.DataFrame({"t_s": self.t, "mode_amplitude_m": self.a})
+
+
+class SlideProfiles:
+    """Upper surface Y(x) of the granular mass at ``times`` on vertical lines ``x`` (SPEC §5.0).
+
+    The same kernel-sum level 1/2 as the gauges, over the granular phases only; where no grain
+    is present the profile is the bed ``bed(x)``. ``extent`` also records, at every sample, the
+    front (largest x) and tail (smallest x) of the grains and their largest speed.
+    """
+
+    def __init__(
+        self,
+        x: np.ndarray,
+        times: np.ndarray,
+        phases: tuple[int, ...],
+        bed: Callable[[np.ndarray], np.ndarray],
+        y_range: tuple[float, float],
+        resolution: float,
+        every: np.ndarray,
+    ) -> None:
+        self.x = np.asarray(x, dtype=float)
+        self.profile_times = np.asarray(times, dtype=float)
+        self.times = np.union1d(self.profile_times, np.asarray(every, dtype=float))
+        self.phases, self.bed, self.y_range, self.resolution = phases, bed, y_range, resolution
+        self.profiles: dict[float, np.ndarray] = {}
+        self.extent: list[dict[str, float]] = []
+
+    def __call__(self, view: ParticleView) -> None:
+        sel = np.isin(view.phase, self.phases)
+        x, y, vol = view.x[sel], view.y[sel], view.vol[sel]
+        if len(x):
+            self.extent.append(
+                {
+                    "t_s": view.t,
+                    "front_x_m": float(x.max()),
+                    "tail_x_m": float(x.min()),
+                    "max_speed_m_s": float(np.hypot(view.u[sel], view.v[sel]).max()),
+                }
+            )
+        if not np.any(np.abs(self.profile_times - view.t) <= 1e-9):
+            return
+        bed = self.bed(self.x)
+        top = np.array(
+            [surface_height(xk, x, y, vol, view.h, *self.y_range, self.resolution) for xk in self.x]
+        )
+        self.profiles[view.t] = np.where(np.isfinite(top) & (top > bed), top, bed)
+
+    def frame(self) -> pd.DataFrame:
+        """Columns ``x_m``, ``bed_m`` and ``y_t<T>_m`` per recorded time."""
+        data = {"x_m": self.x, "bed_m": self.bed(self.x)}
+        data.update({f"y_t{t:.4g}_m": y for t, y in sorted(self.profiles.items())})
+        return pd.DataFrame(data)
+
+    def extent_frame(self) -> pd.DataFrame:
+        return pd.DataFrame(self.extent, columns=["t_s", "front_x_m", "tail_x_m", "max_speed_m_s"])

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from cases.case import Case, CaseError
 from cases.catalogue.channel_flows import Couette, Poiseuille
+from cases.catalogue.granular_slides import GrilliSubmerged, TajnesaeiDry, VirouletSubaerial
 from cases.catalogue.slope_basin import SlopeBasin
 from cases.catalogue.standing_wave import StandingWave
 from cases.catalogue.stratified_column import StratifiedColumn
@@ -21,6 +22,9 @@ CATALOGUE: dict[str, Case] = {
         TaylorGreen(),
         StandingWave(),
         SlopeBasin(),
+        TajnesaeiDry(),
+        GrilliSubmerged(),
+        VirouletSubaerial(),
         *discover(Path(__file__).parent / "catalogue"),
     )
 }

@@ -11,7 +11,14 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from reports.figures import channel_flows, convergence, history, stability, stratified_column
+from reports.figures import (
+    channel_flows,
+    convergence,
+    granular_slides,
+    history,
+    stability,
+    stratified_column,
+)
 from reports.figures.common import table
 from reports.store import default_history_path
 
@@ -19,8 +26,21 @@ FIGURE_SECTIONS = {
     "stratified-column": stratified_column.section,
     "poiseuille": channel_flows.section,
     "couette": channel_flows.section,
+    "tajnesaei-dry": granular_slides.section,
+    "grilli-submerged": granular_slides.section,
+    "viroulet-subaerial": granular_slides.section,
 }
 TIER_ORDER = ("smoke", "standard", "paper", "long")
+# key metrics of the summary table besides the column's probe errors
+SUMMARY_METRICS = (
+    "nrmse_range_t0.17",
+    "nrmse_range_t0.47",
+    "nrmse_range_t0.17_shift0.12",
+    "nrmse_range_t0.47_shift0.12",
+    "front_x_m_final",
+    "stop_time_s",
+    "peak_speed_m_s",
+)
 
 STYLE = """
 body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1300px;color:#222}
@@ -44,7 +64,7 @@ def _summary_rows(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     rows = []
     for r in runs:
         m = r["metrics"]
-        key = {k: v for k, v in m.items() if k.startswith("p_relerr_mean_")}
+        key = {k: v for k, v in m.items() if k.startswith("p_relerr_mean_") or k in SUMMARY_METRICS}
         rows.append(
             {
                 "case": r["case"],

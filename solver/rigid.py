@@ -281,6 +281,11 @@ class ConstrainedSlide:
         return rate[1] * self.tangent, 0.0
 
 
+# The push-out solve is linear in the rotation; one re-evaluation of the geometry normally ends
+# it, a few cover a large rotation without looping on a jammed body.
+_PUSH_OUT_PASSES = 4
+
+
 @njit(fastmath=True, cache=True)
 def _sequential_impulses(
     rx: np.ndarray,
@@ -296,12 +301,13 @@ def _sequential_impulses(
     w: float,
     max_iter: int,
     tol: float,
-) -> tuple[float, float, float]:
+) -> tuple[float, float, float, np.ndarray]:
     """Projected Gauss-Seidel over contacts k: n_k.(V + w x r_k) + bias_k >= 0, Coulomb friction.
 
     Accumulated impulses are clamped (normal >= 0, |tangential| <= mu normal) so that a contact
     visited again can give back what an earlier sweep over-applied. Iterates until no impulse
-    changes a contact-point velocity by more than ``tol``. Returns the new (u, v, w).
+    changes a contact-point velocity by more than ``tol``. Returns the new (u, v, w) and the
+    accumulated normal impulses.
     """
     n = rx.shape[0]
     lam_n = np.zeros(n)
@@ -333,7 +339,7 @@ def _sequential_impulses(
                 change = max(change, abs(d) / kt[k])
         if change < tol:
             break
-    return u, v, w
+    return u, v, w, lam_n
 
 
 @dataclass(frozen=True)
@@ -352,14 +358,18 @@ class PlanarContact:
        to zero (no restitution: perfectly plastic) with the tangential impulse capped at mu
        times the normal one (Coulomb; sticking when it can). Each impulse changes both the
        centroid velocity and omega through the point's lever arm.
-    2. The velocity change dV, d omega acts as if spread uniformly over the step: the pose
-       moves by 0.5 dt (dV, d omega). For a body resting or sliding on a plane this is exactly
-       the displacement a constant contact force gives, so the penetration gravity built up
-       over the step is undone, the friction displacement is right, and the uniform-acceleration
-       motion of the block on an incline is reproduced to round-off.
+    2. Pose update. The impulse is taken to have acted over the last T of the step, so the pose
+       moves by T (dV, d omega), with T = sum_k lambda_k d_k / sum_k lambda_k v_n,k (normal
+       impulses lambda, depths d < 0 and closing normal velocities v_n < 0 before the impulse),
+       clipped to [0, dt]. A body resting or sliding on a plane gets T = dt/2, exactly the
+       displacement a constant contact force gives: the penetration gravity built up over the
+       step is undone, the friction displacement is right, and the uniform acceleration of a
+       block on an incline is reproduced to round-off. An impact gets the time since touching,
+       so the body stops on the wall instead of leaving a gap.
     3. Position pass. What penetration remains (after impacts) is removed by the same solver
        on positions (bias = d, no friction, no velocity change), repeated on the updated
-       geometry until the deepest point is within ``tolerance`` of the wall.
+       geometry (at most four times) until the deepest point is within ``tolerance`` of the
+       wall.
 
     ``tolerance`` bounds the contact-point velocity (m/s) and position (m) changes at which the
     iterations stop; ``max_iterations`` caps each solve.
@@ -409,6 +419,8 @@ class PlanarContact:
         body points ``state[:2] + R(theta) offsets``."""
         r = rotate_vectors(offsets, state[2])
         p = state[:2] + r
+        # sd is linear across a face's zone, so central differences are exact there; a step far
+        # above round-off keeps the normal accurate (1e-16 m / eps)
         eps = 1e-3 * self.contact_spacing_m
         shift = np.array([[0.0, 0.0], [eps, 0.0], [-eps, 0.0], [0.0, eps], [0.0, -eps]])
         q = (p[None, :, :] + shift[:, None, :]).reshape(-1, 2)
@@ -426,8 +438,8 @@ class PlanarContact:
         mu: float,
         vel: np.ndarray,
         spec: RigidBodySpec,
-    ) -> np.ndarray:
-        out = _sequential_impulses(
+    ) -> tuple[np.ndarray, np.ndarray]:
+        u, v, w, lam = _sequential_impulses(
             r[:, 0].copy(),
             r[:, 1].copy(),
             normal[:, 0].copy(),
@@ -442,7 +454,7 @@ class PlanarContact:
             self.max_iterations,
             self.tolerance,
         )
-        return np.array(out)
+        return np.array([u, v, w]), lam
 
     def after_step(self, state: np.ndarray, dt: float, spec: RigidBodySpec) -> np.ndarray:
         """Contact impulses and penetration removal (method in the class docstring)."""
@@ -453,18 +465,22 @@ class PlanarContact:
         r, d, normal = self.contacts(out, offsets)
         active = d < 1e-9 * self.contact_spacing_m
         if np.any(active):
-            vel = self._solve(
-                r[active], normal[active], np.zeros(active.sum()), self.mu, out[3:], spec
+            r, d, normal = r[active], d[active], normal[active]
+            vel, lam = self._solve(r, normal, np.zeros(len(d)), self.mu, out[3:], spec)
+            u, v, w = out[3:]
+            closing = -float(
+                lam @ ((u - w * r[:, 1]) * normal[:, 0] + (v + w * r[:, 0]) * normal[:, 1])
             )
-            out[:3] += 0.5 * dt * (vel - out[3:])
+            t_act = min(max(-float(lam @ d) / closing, 0.0), dt) if closing > 0.0 else 0.5 * dt
+            out[:3] += t_act * (vel - out[3:])
             out[3:] = vel
-        for _ in range(self.max_iterations):
+        for _ in range(_PUSH_OUT_PASSES):
             r, d, normal = self.contacts(out, offsets)
             if d.min() >= -self.tolerance:
                 break
             # points a little off the wall join so the push-out cannot drive them in
             near = d < self.contact_spacing_m
-            out[:3] += self._solve(r[near], normal[near], d[near], 0.0, np.zeros(3), spec)
+            out[:3] += self._solve(r[near], normal[near], d[near], 0.0, np.zeros(3), spec)[0]
         return out
 
     def pose(self, state: np.ndarray, spec: RigidBodySpec) -> Pose:

@@ -1,0 +1,491 @@
+"""The paper's three granular landslides: Tajnesaei dry, Grilli submerged, Viroulet sub-aerial.
+
+All three share one geometry (SPEC §5.3-5.5): a straight slope ``y = y_A - tan(theta) x`` meets a
+flat floor at the toe; the slide is the right triangle A (gate foot, on the slope), C (above A)
+and B (on the slope, level with C) held by a vertical gate at x = 0, removed at t = 0. Water, if
+any, fills the tank below the still-water level. Grains are seeded on a lattice aligned with the
+slope (SPEC §2.1 step 4) so that their first row sits dx/2 off the slope without a staircase gap;
+water points on the Cartesian lattice closer than dx/2 to a grain or the walls are dropped. The
+start is hydrostatic by vertical integration through the layers (SPEC §4.3), with the pore water
+of submerged grains hydrostatic too (§1.9b). Each case switches on only the physics it needs
+(SPEC §5.6): no water phase, pore pressure or LES in the dry slide.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+import pandas as pd
+from matplotlib.path import Path
+
+from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
+from cases.metrics import profile_errors, run_health_metrics
+from cases.probes import SlideProfiles, Snapshots, WaveGauges
+from cases.references import ReferenceDataError, grilli_profiles
+from solver.config import Granular, Phase, Physics
+from solver.geometry import Wall, build_ghosts, lattice_points, signed_distance
+from solver.particles import make_particles
+from solver.pore_pressure import hydrostatic_pore_density
+from solver.simulation import Observer, RunSummary, Scene
+
+WATER, GRAINS = 0, 1
+
+
+class GranularSlide(Case):
+    """Common set-up, observers and metrics; subclasses give the numbers of their experiment."""
+
+    kind = "validation"
+    regime: str = "dry"
+    gauges: Mapping[str, float] = {}
+    profile_times: tuple[float, ...] = ()
+    snapshot_times: tuple[float, ...] = ()
+    reference_note: str = ""
+
+    def common_parameters(self) -> dict[str, Any]:
+        return {
+            "c0": 20.0,
+            "cfl": 1.25,
+            "eos_gamma": 1.0,
+            "delta": 0.1,
+            "density_diffusion": "incremental_same_phase",
+            "viscous_wall": "free_slip",
+            "gravity": 9.81,
+            "rho_grain": 2500.0,
+            "mu1": math.tan(math.radians(20.9)),
+            "mu2": math.tan(math.radians(32.76)),
+            "i0": 0.279,
+            "c_d": 0.4,
+            "m": 100.0,
+            "eta_max": 1.0e3,
+            "eta_min": 1.0e-3,
+            "mu_w": 0.005,
+            "friction": True,
+            "shifting": True,
+            "les": True,
+            "pore_pressure": "A",
+            "rho_water": 1000.0,
+            "eta_water": 1.0e-3,
+            "time_shift": 0.0,
+            "output_dt": 0.01,
+            "max_density_deviation": 0.1,
+            "on_wall_penetration": "warn",
+        }
+
+    # Geometry --------------------------------------------------------------------------------
+    @staticmethod
+    def tan_slope(params: Mapping[str, Any]) -> float:
+        return math.tan(math.radians(params["slope_deg"]))
+
+    def bed(self, params: Mapping[str, Any]) -> Any:
+        y_a, tan = params["gate_foot_y"], self.tan_slope(params)
+        return lambda x: np.maximum(y_a - tan * np.asarray(x, dtype=float), 0.0)
+
+    def pile(self, params: Mapping[str, Any]) -> np.ndarray:
+        """Triangle A, C, B (counter-clockwise)."""
+        y_a, height = params["gate_foot_y"], params["pile_height"]
+        b_x = -height / self.tan_slope(params)
+        return np.array([[0.0, y_a], [0.0, y_a + height], [b_x, y_a + height]])
+
+    def walls(self, params: Mapping[str, Any]) -> list[Wall]:
+        """Slope from its top to the toe, floor, and the end wall if there is one."""
+        y_a, top, tan = params["gate_foot_y"], params["slope_top_y"], self.tan_slope(params)
+        toe = y_a / tan
+        vertices = [[(y_a - top) / tan, top], [toe, 0.0], [params["x_end"], 0.0]]
+        if params["end_wall"]:
+            vertices.append([params["x_end"], params["tank_top_y"]])
+        return [Wall(np.array(vertices))]
+
+    def check(self, params: Mapping[str, Any]) -> None:
+        dx = params["dx"]
+        rows = params["pile_height"] / dx
+        if rows < 4.0:
+            raise CaseError(
+                f"dx = {dx} m is too coarse for {self.name}: the slide ({params['pile_height']} m "
+                f"high) holds {rows:.1f} particle rows, at least 4 are needed "
+                f"(dx <= {params['pile_height'] / 4.0:.4g} m)"
+            )
+        for key in ("c0", "eta_max", "m", "gravity", "rho_bulk"):
+            if not params[key] > 0.0:
+                raise CaseError(f"{key} must be > 0, got {params[key]}")
+        if params["x_end"] <= params["gate_foot_y"] / self.tan_slope(params) + 8.0 * dx:
+            raise CaseError(f"x_end = {params['x_end']} m leaves no floor beyond the toe")
+
+    def grain_points(self, params: Mapping[str, Any]) -> np.ndarray:
+        """Slope-aligned lattice inside the pile: rows parallel to the slope, first at dx/2."""
+        dx, pile = params["dx"], self.pile(params)
+        a = math.radians(params["slope_deg"])
+        t = np.array([math.cos(a), -math.sin(a)])
+        n = np.array([math.sin(a), math.cos(a)])
+        origin = pile[0]
+        span = float(np.ptp(pile, axis=0).max()) * 2.0
+        k = np.arange(-int(span / dx) - 2, int(span / dx) + 2) + 0.5
+        ii, jj = np.meshgrid(k, k[k > 0], indexing="ij")
+        pts = origin + ii.reshape(-1, 1) * dx * t + jj.reshape(-1, 1) * dx * n
+        return pts[Path(pile).contains_points(pts)]
+
+    def water_points(self, params: Mapping[str, Any], grains: np.ndarray) -> np.ndarray:
+        d, dx = params["water_depth"], params["dx"]
+        if d is None or d <= 0.0:
+            return np.zeros((0, 2))
+        walls = self.walls(params)
+        x_lo = (params["gate_foot_y"] - d) / self.tan_slope(params) - dx
+        box = np.array([[x_lo, 0.0], [params["x_end"], 0.0], [params["x_end"], d], [x_lo, d]])
+        pts = lattice_points(box, dx, walls)
+        pts = pts[pts[:, 1] < d]
+        pts = pts[signed_distance(pts, walls) >= 0.5 * dx - 1e-9 * dx]
+        if len(grains):
+            inside = Path(self.pile(params)).contains_points(pts)
+            near = np.zeros(len(pts), bool)
+            for chunk in np.array_split(np.arange(len(pts)), max(1, len(pts) // 4096)):
+                dist = np.hypot(
+                    pts[chunk, None, 0] - grains[None, :, 0],
+                    pts[chunk, None, 1] - grains[None, :, 1],
+                ).min(axis=1)
+                near[chunk] = dist < 0.5 * dx
+            pts = pts[~inside & ~near]
+        return pts
+
+    def initial_pressure(
+        self, params: Mapping[str, Any], xy: np.ndarray, grain: bool
+    ) -> np.ndarray:
+        """Hydrostatic total pressure by vertical integration (SPEC §4.3)."""
+        g, d = params["gravity"], params["water_depth"] or 0.0
+        y = xy[:, 1]
+        if not grain:
+            return params["rho_water"] * g * np.maximum(d - y, 0.0)
+        top = params["gate_foot_y"] + params["pile_height"]
+        water_above = params["rho_water"] * g * max(d - top, 0.0) if d else 0.0
+        return water_above + params["rho_bulk"] * g * np.maximum(top - y, 0.0)
+
+    def phases(self, params: Mapping[str, Any]) -> list[Phase]:
+        granular = Granular(
+            d_s_m=params["d_s"],
+            rho_grain_kg_m3=params["rho_grain"],
+            regime=self.regime,
+            mu1=params["mu1"],
+            mu2=params["mu2"],
+            i0=params["i0"],
+            c_d=params["c_d"],
+            m_s=params["m"],
+            eta_max_pa_s=params["eta_max"],
+            eta_min_pa_s=params["eta_min"],
+        )
+        return [
+            Phase("water", params["rho_water"], params["eta_water"]),
+            Phase("grains", params["rho_bulk"], params["eta_max"], granular),
+        ]
+
+    def has_water(self, params: Mapping[str, Any]) -> bool:
+        return bool(params["water_depth"])
+
+    def build(self, params: Mapping[str, Any]) -> Scene:
+        dx, c0 = params["dx"], params["c0"]
+        walls = self.walls(params)
+        ghosts = build_ghosts(walls, dx)
+        grains = self.grain_points(params)
+        water = self.water_points(params, grains)
+        pts = np.vstack([water, grains])
+        phase = np.r_[np.full(len(water), WATER), np.full(len(grains), GRAINS)]
+        p0 = np.r_[
+            self.initial_pressure(params, water, False), self.initial_pressure(params, grains, True)
+        ]
+        phases = self.phases(params)
+        rho0 = np.array([ph.rho0_kg_m3 for ph in phases])
+        eta = np.array([ph.eta_pa_s for ph in phases])
+        pt = make_particles(
+            pts,
+            phase,
+            rho0,
+            eta,
+            dx,
+            ghosts.positions,
+            ghosts.normals,
+            rho_init=rho0[phase] + p0 / (c0 * c0),
+            mass_from_initial_density=True,
+        )
+        wet_water = self.has_water(params)
+        if wet_water:
+            is_grain = np.r_[phase == GRAINS, np.zeros(len(ghosts.positions), bool)]
+            pt.rho_w[is_grain] = params["rho_water"]
+            if self.regime == "submerged":
+                pt.rho_w[is_grain] = hydrostatic_pore_density(
+                    pt.y[is_grain],
+                    params["water_depth"],
+                    params["rho_water"],
+                    params["gravity"],
+                    c0,
+                )
+        physics = Physics(
+            density_diffusion=params["density_diffusion"],
+            viscous_wall=params["viscous_wall"],
+            gravity_m_s2=(0.0, -params["gravity"]),
+            les=bool(params["les"]) and wet_water,
+            water_phase=WATER if wet_water else -1,
+            pore_pressure=params["pore_pressure"],
+            friction_mu_w=params["mu_w"] if params["friction"] else None,
+            shifting=("two_step" if wet_water else "one_step") if params["shifting"] else "off",
+            still_water_level_m=params["water_depth"] if wet_water else None,
+        )
+        # The slide releases potential energy into motion against a dissipative rheology; the
+        # energy check bounds growth of the total, which friction and shifting only lower.
+        numerics = numerics_from(params)
+        lo = np.min(np.vstack([pts, ghosts.positions]), axis=0) - 6.0 * dx
+        hi = np.max(np.vstack([pts, ghosts.positions]), axis=0) + 6.0 * dx
+        x_max = params["x_end"] if not params["end_wall"] else float(hi[0])
+        top = max(float(hi[1]), params["slope_top_y"]) + 0.2
+        return Scene(
+            pt,
+            physics,
+            numerics,
+            walls,
+            (float(lo[0]), x_max, float(lo[1]), top),
+            phases,
+            name=self.name,
+        )
+
+    # Observers and metrics -------------------------------------------------------------------
+    def model_profile_times(self, params: Mapping[str, Any]) -> np.ndarray:
+        shifts = {0.0, float(params["time_shift"])}
+        times = {round(t + s, 10) for t in self.profile_times for s in shifts}
+        times.add(float(params["t_end"]))  # the "Final" profile
+        return np.array(sorted(t for t in times if t <= params["t_end"] + 1e-12))
+
+    def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
+        dx = params["dx"]
+        x = np.arange(params["profile_x"][0], params["profile_x"][1] + 1e-12, 0.5 * dx)
+        n = int(round(params["t_end"] / params["output_dt"]))
+        every = np.linspace(0.0, n * params["output_dt"], n + 1)
+        top = params["gate_foot_y"] + params["pile_height"] + 0.1
+        observers: list[Observer] = [
+            SlideProfiles(
+                x,
+                self.model_profile_times(params),
+                (GRAINS,),
+                self.bed(params),
+                (0.0, top),
+                0.25 * dx,
+                every,
+            ),
+            Snapshots(np.array([t for t in self.snapshot_times if t <= params["t_end"] + 1e-12])),
+        ]
+        if self.has_water(params):
+            inside = {k: v for k, v in self.gauges.items() if v < params["x_end"] - 4.0 * dx}
+            observers.append(
+                WaveGauges(
+                    inside,
+                    every,
+                    params["water_depth"],
+                    (0.0, params["water_depth"] + 0.2),
+                    0.25 * dx,
+                )
+            )
+        return observers
+
+    def reference_profiles(self) -> dict[str, Any]:
+        """Digitised profiles keyed by time label (none where no data exist)."""
+        return {}
+
+    def evaluate(
+        self,
+        params: Mapping[str, Any],
+        scene: Scene,
+        observers: list[Observer],
+        summary: RunSummary,
+    ) -> CaseOutput:
+        profiles, snaps = observers[0], observers[1]
+        metrics: dict[str, float] = {}
+        tables: dict[str, pd.DataFrame] = {
+            "profiles": profiles.frame(),
+            "slide_extent": profiles.extent_frame(),
+        }
+        notes: list[str] = []
+        if len(observers) > 2:
+            tables["gauges"] = observers[2].frame()
+        for t, frame in snaps.frames.items():
+            tables[f"particles_t{t:.4g}"] = frame
+        area0 = 0.5 * params["pile_height"] ** 2 / self.tan_slope(params)
+        bed = self.bed(params)(profiles.x)
+        for t, y in profiles.profiles.items():
+            metrics[f"slide_area_rel_t{t:.4g}"] = float(np.trapezoid(y - bed, profiles.x) / area0)
+        extent = tables["slide_extent"]
+        if len(extent):
+            metrics["front_x_m_final"] = float(extent["front_x_m"].iloc[-1])
+            metrics["tail_x_m_final"] = float(extent["tail_x_m"].iloc[-1])
+            metrics["max_grain_speed_m_s"] = float(extent["max_speed_m_s"].max())
+        refs = self.reference_profiles()
+        reference: dict[str, Any] = {"note": self.reference_note, "profiles": {}}
+        comparisons = []
+        for label, curve in refs.items():
+            t_exp = float(label.split("_")[0])
+            suffix = label[len(label.split("_")[0]) :]
+            for shift in sorted({0.0, float(params["time_shift"])}):
+                t_model = round(t_exp + shift, 10)
+                got = [t for t in profiles.profiles if abs(t - t_model) <= 1e-9]
+                if not got:
+                    continue
+                err = profile_errors((profiles.x, profiles.profiles[got[0]]), curve.x, curve.y)
+                tag = f"t{label.split('_')[0]}{suffix}" + (f"_shift{shift:g}" if shift else "")
+                metrics[f"nrmse_range_{tag}"] = err.nrmse_range
+                metrics[f"nrmse_max_{tag}"] = err.nrmse_max
+                metrics[f"rmse_m_{tag}"] = err.rmse_m
+                metrics[f"curve_dist_m_{tag}"] = err.curve_dist_m
+                comparisons.append(
+                    {
+                        "reference": label,
+                        "t_exp_s": t_exp,
+                        "t_model_s": t_model,
+                        "shift_s": shift,
+                        "nrmse_range": err.nrmse_range,
+                        "nrmse_max": err.nrmse_max,
+                        "rmse_m": err.rmse_m,
+                        "curve_dist_m": err.curve_dist_m,
+                        "n_points": err.n_points,
+                    }
+                )
+            reference["profiles"][label] = curve.provenance
+        if comparisons:
+            tables["profile_errors"] = pd.DataFrame(comparisons)
+        elif not refs:
+            notes.append(self.reference_note)
+        health, diagnostics = run_health_metrics(summary, params["dx"])
+        metrics.update(health)
+        metrics["n_grains"] = float(np.count_nonzero(scene.particles.phase == GRAINS))
+        metrics["slide_mass_kg_m"] = float(
+            scene.particles.mass[scene.particles.phase == GRAINS].sum()
+        )
+        if diagnostics is not None:
+            tables["diagnostics"] = diagnostics
+        limiters = dict(summary.limiters)
+        if limiters:
+            metrics["steps_viscous_fraction"] = limiters.get("viscous", 0) / max(
+                1, sum(limiters.values())
+            )
+        return CaseOutput(metrics=metrics, tables=tables, reference=reference, notes=notes)
+
+
+class TajnesaeiDry(GranularSlide):
+    name = "tajnesaei-dry"
+    title = "Tajnesaei et al. (2018) dry granular slide on a 45 deg ramp (SPEC §5.3)"
+    regime = "dry"
+    reference_note = (
+        "No experimental data: the Tajnesaei/Pilvar profiles were not found; the comparison "
+        "is qualitative (paper Figs. 10-11)."
+    )
+    # [T] = t / sqrt(h0/g), h0 = 0.06 m: [T] = 1, 2, 3
+    profile_times = (0.0782, 0.1564, 0.2347)
+    snapshot_times = (0.0, 0.0782, 0.1564, 0.2347)
+    tiers = {
+        "smoke": Tier(
+            0.004, 0.25, "dx = 4 mm (15 rows), eta_max = 10 Pa s: a minute", {"eta_max": 10.0}
+        ),
+        "standard": Tier(0.002, 0.45, "dx = 2 mm, eta_max = 100 Pa s", {"eta_max": 100.0}),
+        "paper": Tier(0.001, 0.45, "the paper's dx = 1 mm (about 4,500 particles)"),
+    }
+
+    def default_parameters(self) -> dict[str, Any]:
+        return {
+            **self.common_parameters(),
+            "dx": 0.002,
+            "t_end": 0.45,
+            "slope_deg": 45.0,
+            "gate_foot_y": 0.06,
+            "pile_height": 0.06,
+            "slope_top_y": 0.13,
+            "x_end": 0.55,
+            "end_wall": False,
+            "tank_top_y": 0.2,
+            "water_depth": 0.0,
+            "rho_bulk": 1500.0,
+            "d_s": 0.8e-3,
+            "les": False,
+            "profile_x": (-0.07, 0.55),
+        }
+
+
+class GrilliSubmerged(GranularSlide):
+    name = "grilli-submerged"
+    title = "Grilli et al. (2017) submerged granular slide on a 35 deg slope (SPEC §5.4)"
+    regime = "submerged"
+    gauges = {"G1": 0.6, "G2": 1.6, "G3": 2.6, "G4": 3.6}
+    profile_times = (0.0, 0.02, 0.17, 0.32, 0.47, 0.62)
+    snapshot_times = (0.02, 0.17, 0.47, 0.62)
+    reference_note = "Digitised Grilli et al. (2017) slide profiles (reference_data/grilli2017)."
+    tiers = {
+        "smoke": Tier(
+            0.008,
+            0.74,
+            "dx = 8 mm, tank cut at 1.5 m, eta_max = 100 Pa s: minutes",
+            {"eta_max": 100.0, "x_end": 1.5},
+        ),
+        "standard": Tier(
+            0.008, 0.74, "dx = 8 mm, tank cut at 2 m (profiles to 0.62 s)", {"x_end": 2.0}
+        ),
+        "paper": Tier(0.004, 0.74, "the paper's dx = 4 mm, full tank (about 118,000 particles)"),
+        "long": Tier(0.004, 10.0, "dx = 4 mm, gauges to 10 s"),
+    }
+
+    def default_parameters(self) -> dict[str, Any]:
+        return {
+            **self.common_parameters(),
+            "dx": 0.004,
+            "t_end": 0.74,
+            "slope_deg": math.degrees(math.atan(0.7002)),
+            "gate_foot_y": 0.196,
+            "pile_height": 0.092,
+            "slope_top_y": 0.40,
+            "x_end": 5.459,
+            "end_wall": True,
+            "tank_top_y": 0.45,
+            "water_depth": 0.33,
+            "rho_bulk": 1892.0,
+            "d_s": 4.0e-3,
+            "time_shift": 0.12,
+            "profile_x": (-0.16, 1.2),
+        }
+
+    def reference_profiles(self) -> dict[str, Any]:
+        try:
+            return grilli_profiles()
+        except ReferenceDataError as err:
+            raise CaseError(f"{self.name}: {err}") from err
+
+
+class VirouletSubaerial(GranularSlide):
+    name = "viroulet-subaerial"
+    title = "Viroulet et al. (2013, 2014) sub-aerial granular slide into water (SPEC §5.5)"
+    regime = "wetting"
+    gauges = {"G1": 0.45, "G2": 0.75, "G3": 1.05, "G4": 1.35}
+    profile_times = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
+    snapshot_times = (0.21, 0.43, 0.52)
+    reference_note = (
+        "No experimental data: the Viroulet profiles and gauge records were not found; the "
+        "comparison is qualitative (paper Figs. 18-20)."
+    )
+    tiers = {
+        "smoke": Tier(0.008, 0.5, "dx = 8 mm, eta_max = 100 Pa s: minutes", {"eta_max": 100.0}),
+        "standard": Tier(0.008, 0.55, "dx = 8 mm, eta_max = 1e3 Pa s, profiles to 0.55 s"),
+        "paper": Tier(0.002, 0.55, "the paper's dx = 2 mm (about 76,000 particles)"),
+        "long": Tier(0.002, 5.0, "dx = 2 mm, gauges to 5 s"),
+    }
+
+    def default_parameters(self) -> dict[str, Any]:
+        return {
+            **self.common_parameters(),
+            "dx": 0.002,
+            "t_end": 0.55,
+            "c0": 25.0,
+            "slope_deg": 45.0,
+            "gate_foot_y": 0.148,
+            "pile_height": 0.11,
+            "slope_top_y": 0.40,
+            "x_end": 1.948,
+            "end_wall": True,
+            "tank_top_y": 0.45,
+            "water_depth": 0.148,
+            "rho_bulk": 1550.0,
+            "d_s": 1.5e-3,
+            "profile_x": (-0.12, 1.0),
+        }

@@ -1,0 +1,162 @@
+"""Granular slides: profiles against the digitised data, fields, gauges and the NRMSE table.
+
+Analogues of paper Figs. 10-11 (Tajnesaei profiles and viscosity), 13-16 (Grilli profiles, the
+resolution study, fields), 18-20 (Viroulet profiles, velocity fields, gauges). Where no data exist
+the section says so and shows our curves only.
+"""
+
+from __future__ import annotations
+
+import html
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+from cases.references import ReferenceDataError, grilli_profiles
+from reports.figures.common import load_table, svg, table
+
+# Paper Table (Qi et al. 2022, §4.4): NRMSE of the Grilli profiles at 0.17 s and 0.47 s.
+PAPER_GRILLI_NRMSE = {
+    "present model (paper)": (0.069, 0.088),
+    "Herschel-Bulkley VOF": (0.083, 0.121),
+    "mu(I) VOF (Tajnesaei et al. 2018)": (0.073, 0.092),
+    "Newtonian (Grilli et al. 2017)": (0.089, 0.157),
+}
+
+
+def _profile_figure(run: dict[str, Any], shift: float) -> str:
+    prof = load_table(run, "profiles")
+    if prof is None:
+        return "<p><em>no profiles recorded</em></p>"
+    refs: dict[str, Any] = {}
+    if run["case"] == "grilli-submerged":
+        try:
+            refs = grilli_profiles()
+        except ReferenceDataError:
+            refs = {}
+    cols = [c for c in prof.columns if c.startswith("y_t")]
+    fig, ax = plt.subplots(figsize=(7.0, 3.2))
+    ax.plot(prof["x_m"], prof["bed_m"], "k-", lw=1.0, label="bed")
+    k = 0
+    for c in cols:
+        t_model = float(c[3:-2])
+        t_exp = round(t_model - shift, 10)
+        label_ref = f"{t_exp:g}"
+        if refs and label_ref not in refs:
+            continue
+        ax.plot(prof["x_m"], prof[c], "-", lw=1.1, color=f"C{k}", label=f"SPH t = {t_model:g} s")
+        if label_ref in refs:
+            ax.plot(refs[label_ref].x, refs[label_ref].y, "o", ms=2.5, color=f"C{k}")
+        variant = f"{label_ref}_sedInterFoam"
+        if variant in refs:
+            ax.plot(refs[variant].x, refs[variant].y, "x", ms=2.5, color=f"C{k}")
+        k += 1
+    ax.set_xlabel("x [m] (gate at 0)")
+    ax.set_ylabel("y [m]")
+    ax.legend(fontsize=6, ncol=2)
+    what = "dots/crosses: digitised data (source A/B)" if refs else "no digitised data"
+    ax.set_title(
+        f"{run['case']} dx = {run['dx']:g} m, model time shift {shift:g} s ({what})", fontsize=8
+    )
+    return svg(fig)
+
+
+def _field_figure(run: dict[str, Any]) -> str:
+    names = sorted(k for k in run.get("files", {}) if k.startswith("particles_t"))
+    if not names:
+        return ""
+    fig, axes = plt.subplots(len(names), 2, figsize=(9.0, 1.9 * len(names)), squeeze=False)
+    for row, name in enumerate(names):
+        f = load_table(run, name)
+        if f is None:
+            continue
+        grains = f["phase"] == 1
+        speed = np.hypot(f["u_m_s"], f["v_m_s"])
+        a, b = axes[row]
+        sc = a.scatter(f["x_m"], f["y_m"], c=speed, s=1.0, cmap="viridis", lw=0, rasterized=True)
+        fig.colorbar(sc, ax=a, label="|u| [m/s]")
+        eta = np.log10(np.maximum(f["eta_pa_s"][grains], 1e-3))
+        sc = b.scatter(
+            f["x_m"][grains], f["y_m"][grains], c=eta, s=1.5, cmap="magma", lw=0, rasterized=True
+        )
+        fig.colorbar(sc, ax=b, label="log10 eta [Pa s]")
+        for ax in (a, b):
+            ax.set_aspect("equal")
+            ax.set_title(name.replace("particles_", ""), fontsize=7)
+            ax.tick_params(labelsize=6)
+    return svg(fig)
+
+
+def _gauges_figure(run: dict[str, Any]) -> str:
+    g = load_table(run, "gauges")
+    if g is None or len(g) < 2:
+        return ""
+    fig, ax = plt.subplots(figsize=(6.0, 2.6))
+    for c in g.columns[1:]:
+        ax.plot(g["t_s"], g[c], lw=0.9, label=c.replace("eta_", "").replace("_m", ""))
+    ax.set_xlabel("model time [s]")
+    ax.set_ylabel("eta [m]")
+    ax.legend(fontsize=6)
+    ax.set_title(f"{run['case']}: free-surface elevation at the gauges (no gauge data)", fontsize=8)
+    return svg(fig)
+
+
+def _extent_figure(run: dict[str, Any]) -> str:
+    e = load_table(run, "slide_extent")
+    if e is None or len(e) < 2:
+        return ""
+    fig, ax = plt.subplots(figsize=(5.0, 2.6))
+    ax.plot(e["t_s"], e["front_x_m"], label="front")
+    ax.plot(e["t_s"], e["tail_x_m"], label="tail")
+    ax.set_xlabel("t [s]")
+    ax.set_ylabel("x [m]")
+    ax.legend(fontsize=7)
+    ax.set_title(f"{run['case']}: front and tail of the grains", fontsize=8)
+    return svg(fig)
+
+
+def _nrmse_table(runs: list[dict[str, Any]]) -> str:
+    rows = []
+    for name, (a, b) in PAPER_GRILLI_NRMSE.items():
+        rows.append({"model": name, "0.17 s": a, "0.47 s": b, "wall s": "", "dx": ""})
+    for r in runs:
+        m = r["metrics"]
+        for shift in ("", "_shift0.12"):
+            rows.append(
+                {
+                    "model": f"this suite ({r['variant']}{', +0.12 s' if shift else ''})",
+                    "0.17 s": m.get(f"nrmse_range_t0.17{shift}", float("nan")),
+                    "0.47 s": m.get(f"nrmse_range_t0.47{shift}", float("nan")),
+                    "wall s": r["wall_s"],
+                    "dx": r["dx"],
+                }
+            )
+    return table(rows)
+
+
+def section(runs: list[dict[str, Any]]) -> str:
+    """Profiles, fields, gauges and (Grilli) the NRMSE table of every plain run of a tier."""
+    plain = [r for r in runs if "converge-" not in r["_dir"]]
+    parts = []
+    for run in plain:
+        ref = run.get("reference", {})
+        parts.append(
+            f"<h4>{html.escape(run['variant'])} ({html.escape(run['status'])}, "
+            f"{run['n_particles']} particles, {run['wall_s']:.0f} s)</h4>"
+            f"<p>{html.escape(str(ref.get('note', '')))}</p>"
+        )
+        shift = float(run.get("parameters", {}).get("time_shift", 0.0))
+        parts.append(_profile_figure(run, 0.0))
+        if shift:
+            parts.append(_profile_figure(run, shift))
+        parts.append(_extent_figure(run))
+        parts.append(_gauges_figure(run))
+        parts.append(_field_figure(run))
+        errors = load_table(run, "profile_errors")
+        if errors is not None:
+            parts.append(table(errors.to_dict("records")))
+    if plain and plain[0]["case"] == "grilli-submerged":
+        parts.append("<p>NRMSE (range-normalised) beside the paper's reported values:</p>")
+        parts.append(_nrmse_table(plain))
+    return "\n".join(parts)
