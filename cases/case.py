@@ -54,6 +54,11 @@ class Case(ABC):
     variants: Mapping[str, Mapping[str, Any]] = {}
     validation_matrix: tuple[Mapping[str, Any], ...] = ({},)
 
+    def matrix(self, tier: str) -> tuple[Mapping[str, Any], ...]:
+        """The runs ``validate`` makes at this tier: the validation matrix (and, where a case
+        defines one, its parameter-sensitivity study)."""
+        return self.validation_matrix
+
     @abstractmethod
     def default_parameters(self) -> dict[str, Any]:
         """Every physical and numerical value the case uses, with its default."""
@@ -123,6 +128,7 @@ NUMERIC_PARAMETERS = {
     "delta": "delta",
     "max_density_deviation": "max_density_deviation",
     "on_wall_penetration": "on_wall_penetration",
+    "viscous_integrator": "viscous_integrator",
 }
 
 

@@ -137,7 +137,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         if args.tier not in case.tiers:
             print(f"{name}: no tier {args.tier!r}, skipped")
             continue
-        for entry in case.validation_matrix:
+        for entry in case.matrix(args.tier):
             sets = {k: str(v) for k, v in entry.items()}
             params = case.resolve(args.tier, sets=sets)
             out = runs / case.name / args.tier / variant_tag(case, params, args.tier)

@@ -77,6 +77,7 @@ class Snapshots:
                 "phase": view.phase,
                 "eta_pa_s": view.eta,
                 "pe_pa": view.pe,
+                "phi_p": view.phi_p,
             }
         )
 

@@ -7,6 +7,7 @@ from pathlib import Path
 from cases.case import Case, CaseError
 from cases.catalogue.channel_flows import Couette, Poiseuille
 from cases.catalogue.granular_slides import GrilliSubmerged, TajnesaeiDry, VirouletSubaerial
+from cases.catalogue.heinrich_wedge import HeinrichWedge
 from cases.catalogue.slope_basin import SlopeBasin
 from cases.catalogue.standing_wave import StandingWave
 from cases.catalogue.stratified_column import StratifiedColumn
@@ -25,6 +26,7 @@ CATALOGUE: dict[str, Case] = {
         TajnesaeiDry(),
         GrilliSubmerged(),
         VirouletSubaerial(),
+        HeinrichWedge(),
         *discover(Path(__file__).parent / "catalogue"),
     )
 }

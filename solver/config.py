@@ -32,6 +32,9 @@ GRANULAR_REGIMES: dict[str, int] = {"dry": 0, "submerged": 1, "wetting": 2}
 # surface, C = the literal reading p_pw = (rho_w0 / rho_0i) p_i.
 PORE_PRESSURE_OPTIONS: dict[str, int] = {"A": 0, "B": 1, "C": 2}
 SHIFTING_MODES = ("off", "one_step", "two_step")
+# "explicit": the viscous term inside RK4, under the step limit of Eq. 34 (the reference);
+# "rkl2": Runge-Kutta-Legendre super-time-stepping of the viscous term, Strang-split from RK4.
+VISCOUS_INTEGRATORS = ("explicit", "rkl2")
 
 
 class ConfigError(ValueError):
@@ -191,6 +194,7 @@ class Numerics:
     the column at CFL <= 2.25 only 2.3e-5), while acoustically unstable runs keep growing
     (CFL 3: 1.9e-2 and 2.4e-2 by 4 s). The bound 5e-3 sits ten times above the first group;
     CFL 2.5 (growth 5e-4 to 2e-3 by 4 s) is left to the accuracy bounds of the stability map.
+    ``viscous_integrator`` picks how the viscous term is advanced (``VISCOUS_INTEGRATORS``).
     """
 
     dx_m: float
@@ -207,8 +211,14 @@ class Numerics:
     on_wall_penetration: str = "warn"
     wall_penetration_depth_dx: float = 0.5
     max_energy_growth: float | None = 5.0e-3
+    viscous_integrator: str = "explicit"
 
     def __post_init__(self) -> None:
+        if self.viscous_integrator not in VISCOUS_INTEGRATORS:
+            raise ConfigError(
+                f"viscous_integrator={self.viscous_integrator!r} is unknown; expected one of "
+                f"{VISCOUS_INTEGRATORS}"
+            )
         positive = {
             "dx_m": self.dx_m,
             "c0_m_s": self.c0_m_s,

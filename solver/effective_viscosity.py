@@ -177,3 +177,12 @@ def update_viscosity(
                 table[ph, T_EMAX],
             )
         eta[i] = e + eddy_viscosity(rho[i], g, cs_l_squared)
+
+
+def smoothed_density(
+    phi_p: np.ndarray, phi0: float, rho_grain: float, rho_fluid: float
+) -> np.ndarray:
+    """Diagnostic mixture density ``phi_g rho_g + (1 - phi_g) rho_f``, ``phi_g = phi0 phi_p``
+    (paper Eqs. 13-15; SPEC §1.10: output only, no term of the model uses it)."""
+    phi_g = phi0 * np.asarray(phi_p)
+    return phi_g * rho_grain + (1.0 - phi_g) * rho_fluid

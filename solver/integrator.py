@@ -6,6 +6,7 @@ Stage 1 evaluates the diffusion term D once from Y^n and freezes it for the step
 
 from __future__ import annotations
 
+from collections import Counter
 from collections.abc import Sequence
 from dataclasses import dataclass, fields
 
@@ -35,7 +36,10 @@ from .pore_pressure import (
     wet_grains,
 )
 from .rates import fluid_rates
+from .rigid import RigidBodySpec
+from .rigid_coupling import RigidCoupler
 from .shifting import ShiftingParameters, ShiftReport, shift_particles
+from .super_time_stepping import rkl2_coefficients, rkl2_combine, rkl2_stages, viscous_rates
 from .walls import update_ghosts
 
 
@@ -180,6 +184,9 @@ class RK4Integrator:
     set (owned first, then images); ``particles`` then holds views of its first part, so what
     the kernels write is what every caller sees. ``phases`` (the scene's) say which phases are
     granular; ``walls`` are what the friction boundary of granular particles acts against.
+    ``bodies`` are rigid bodies whose R particles (ghosts with ``body`` = list index) are
+    placed and loaded at every stage (:mod:`solver.rigid_coupling`); ``body_states`` and
+    ``body_rates`` resume them.
     """
 
     def __init__(
@@ -192,7 +199,12 @@ class RK4Integrator:
         phases: Sequence[Phase] = (),
         walls: Sequence[Wall] = (),
         shifting: ShiftingParameters | None = None,
+        bodies: Sequence[RigidBodySpec] = (),
+        body_states: Sequence[np.ndarray] | None = None,
+        body_rates: Sequence[np.ndarray] | None = None,
     ) -> None:
+        if bodies and any(periodic):
+            raise ConfigError("rigid bodies with periodic sides are not supported")
         self.particles = particles
         self.physics = physics
         self.numerics = numerics
@@ -201,17 +213,21 @@ class RK4Integrator:
         self.phases = list(phases)
         self.shifting = shifting or ShiftingParameters()
         self.segments = segment_table(list(walls)) if walls else np.zeros((0, 7))
-        self.table = phase_table(self.phases, physics.water_phase)
-        self.granular = np.ascontiguousarray(self.table[:, T_GRANULAR] > 0.0)
-        regimes = {ph.granular.regime for ph in self.phases if ph.granular is not None}
-        self.has_granular = bool(regimes)
-        self.viscosity_pass = self.has_granular or physics.les
-        self.pore = physics.water_phase >= 0 and bool(regimes & {"submerged", "wetting"})
-        if self.pore and physics.water_phase >= len(self.phases):
+        if physics.water_phase >= len(self.phases):
             raise ConfigError(
                 f"water_phase {physics.water_phase} names no phase (the scene has "
                 f"{len(self.phases)})"
             )
+        regimes = {ph.granular.regime for ph in self.phases if ph.granular is not None}
+        if regimes & {"submerged", "wetting"} and physics.water_phase < 0:
+            raise ConfigError(
+                "submerged or wetting grains need the ambient water: set Physics.water_phase"
+            )
+        self.table = phase_table(self.phases, physics.water_phase)
+        self.granular = np.ascontiguousarray(self.table[:, T_GRANULAR] > 0.0)
+        self.has_granular = bool(regimes)
+        self.viscosity_pass = self.has_granular or physics.les
+        self.pore = physics.water_phase >= 0 and bool(regimes & {"submerged", "wetting"})
         self.rho_w0 = self.phases[physics.water_phase].rho0_kg_m3 if self.pore else 0.0
         submerged = [
             k
@@ -230,7 +246,16 @@ class RK4Integrator:
         self.pore_member = np.zeros(len(particles), np.uint8)
         self.surface = np.full(1, -np.inf)
         self.last_shift: ShiftReport | None = None
+        self.rkl2: list[np.ndarray] | None = None
+        self.rkl2_stage_counts: Counter = Counter()
+        self.coupler = (
+            RigidCoupler(bodies, particles, physics.gravity_m_s2, body_states, body_rates)
+            if bodies
+            else None
+        )
         self.neighbours: NeighbourList = self.rebin()
+        if self.coupler is not None:
+            self.coupler.place(self.particles)
 
     def _cell_bounds(self) -> tuple[float, float, float, float]:
         """The box, grown by the list radius on periodic sides so that images are binned."""
@@ -267,6 +292,8 @@ class RK4Integrator:
             )
         else:
             self.full = pt
+        if self.coupler is not None:
+            self.coupler.reindex(self.full)
         if len(self.work.p) != len(self.full):
             self.work = Workspace.allocate(len(self.full))
             self.members = np.ones(len(self.full), np.uint8)
@@ -313,11 +340,15 @@ class RK4Integrator:
 
     def evaluate(self, first_stage: bool) -> None:
         """Rates at the current state; at the first stage also the frozen diffusion D."""
+        self.prepare(viscosity=self.numerics.viscous_integrator == "explicit")
+        self._evaluate_rates(first_stage)
+
+    def prepare(self, viscosity: bool = True) -> None:
+        """EOS, pore pressures, ghost states and (with ``viscosity``) the viscosity pass."""
         pt, wk, nl, num, phy = self.full, self.work, self.neighbours, self.numerics, self.physics
         n = self.n_owned
         h, c0 = num.h_m, num.c0_m_s
         gx, gy = phy.gravity_m_s2
-        mode = phy.diffusion_code
         images = len(self.origin) > 0
         update_pressure_and_volume(
             pt.rho, pt.rho0, pt.mass, pt.kind, c0, num.eos_gamma, wk.p, pt.vol, n
@@ -373,7 +404,7 @@ class RK4Integrator:
                 wk.pore_grad_x,
                 wk.pore_grad_y,
             )
-        if self.viscosity_pass:
+        if self.viscosity_pass and viscosity:
             cs_l = phy.les_cs * 2.0 * h if phy.les else 0.0
             update_viscosity(
                 pt.x,
@@ -404,6 +435,14 @@ class RK4Integrator:
             )
             if images:
                 self._refresh(pt.eta)
+
+    def _evaluate_rates(self, first_stage: bool) -> None:
+        pt, wk, nl, num, phy = self.full, self.work, self.neighbours, self.numerics, self.physics
+        n = self.n_owned
+        h, c0 = num.h_m, num.c0_m_s
+        gx, gy = phy.gravity_m_s2
+        mode = phy.diffusion_code
+        images = len(self.origin) > 0
         diffuse = first_stage and mode != 0 and num.delta > 0.0
         if diffuse:
             diffused_field_array(pt.rho, pt.rho0, wk.p, pt.kind, c0, mode, wk.field, n)
@@ -505,6 +544,7 @@ class RK4Integrator:
             wk.diffusion_w,
             pt.rho_w,
             wk.drho_w,
+            self.numerics.viscous_integrator == "explicit",
             n,
         )
 
@@ -520,8 +560,17 @@ class RK4Integrator:
 
     def step(self, dt_cap: float) -> tuple[float, str]:
         """One RK4 step with ``dt = min(stable dt, dt_cap)``, then the post-step corrections
-        (friction boundary, shifting, wetting; SPEC §4.1 steps 6-8); returns (dt, limiter)."""
-        pt, wk, n = self.full, self.work, self.n_owned
+        (friction boundary, shifting, wetting; SPEC §4.1 steps 6-8); returns (dt, limiter).
+
+        Rigid bodies: after each evaluation their loads give their rates, accumulated with the
+        particles' stage shifts and weights; their particles are then placed at the next stage
+        state, and after the update at the state their model's ``after_step`` leaves.
+        """
+        pt, wk, n, body = self.full, self.work, self.n_owned, self.coupler
+        split = self.numerics.viscous_integrator == "rkl2"
+        if split:
+            dt_split, limiter_split = self.split_dt(dt_cap)
+            self.viscous_substep(0.5 * dt_split)
         for dst, src in (
             (wk.x0, pt.x),
             (wk.y0, pt.y),
@@ -531,13 +580,19 @@ class RK4Integrator:
             (wk.rw0, pt.rho_w),
         ):
             dst[:n] = src[:n]
+        if body is not None:
+            body.begin_step()
         self.evaluate(first_stage=True)
-        dt, limiter = self.stable_dt()
+        dt, limiter = (dt_split, limiter_split) if split else self.stable_dt()
         if dt_cap < dt:
             dt, limiter = dt_cap, "output"
         for stage in range(4):
             if stage > 0:
                 self.evaluate(first_stage=False)
+            if body is not None:
+                nl = self.neighbours
+                body.loads(pt, wk.p, wk.uvx, wk.uvy, nl.start, nl.index, self.numerics.h_m, n)
+                body.stage(stage, _STAGE_SHIFT[min(stage, 2)], _STAGE_WEIGHT[stage], dt)
             rk4_update(
                 stage,
                 _STAGE_SHIFT[min(stage, 2)],
@@ -568,8 +623,111 @@ class RK4Integrator:
                 wk.kw,
                 n,
             )
+            if body is not None and stage < 3:
+                body.place(pt)
+        if body is not None:
+            body.end_step(dt)
+            body.place(pt)
+        if split:
+            self.viscous_substep(0.5 * dt)
         self.post_step(dt)
         return dt, limiter
+
+    def split_dt(self, dt_cap: float) -> tuple[float, str]:
+        """Step of the split scheme: the acoustic and force limits only (Eqs. 33, 35), the force
+        from the last rates evaluated; the viscous term is super-time-stepped."""
+        pt, wk, n = self.particles, self.work, self.n_owned
+        fluid = pt.kind == KIND_FLUID
+        acc = wk.ax[:n][fluid] ** 2 + wk.ay[:n][fluid] ** 2
+        acc_max = float(np.sqrt(np.max(acc))) if acc.size else 0.0
+        dt, limiter = time_step(self.numerics, 0.0, acc_max)
+        if dt_cap < dt:
+            return dt_cap, "output"
+        return dt, limiter
+
+    def viscous_substep(self, tau: float) -> int:
+        """Advance the velocities by ``du/dt = L(u)`` over ``tau`` with RKL2; returns s.
+
+        Positions, densities and viscosities are frozen (one viscosity pass at the start); the
+        ghosts' viscous velocities follow every stage.
+        """
+        pt, wk, nl, num = self.full, self.work, self.neighbours, self.numerics
+        n, h = self.n_owned, num.h_m
+        images = len(self.origin) > 0
+        self.prepare()
+        fluid = pt.kind[:n] == KIND_FLUID
+        if not fluid.any():
+            return 0
+        nu_max = float(np.max(pt.eta[:n][fluid] / pt.rho[:n][fluid]))
+        if nu_max <= 0.0:
+            return 0
+        s = rkl2_stages(tau, num.viscous_dt_factor * h * h / nu_max)
+        coef = rkl2_coefficients(s)
+        st = self.rkl2
+        if st is None or len(st[0]) != len(pt):
+            st = self.rkl2 = [np.zeros(len(pt)) for _ in range(10)]
+        u0, v0, u1, v1, u2, v2, l0x, l0y, l1x, l1y = st
+
+        def rates(lx: np.ndarray, ly: np.ndarray) -> None:
+            viscous_rates(
+                pt.x,
+                pt.y,
+                pt.u,
+                pt.v,
+                pt.rho,
+                pt.vol,
+                pt.eta,
+                pt.kind,
+                wk.uvx,
+                wk.uvy,
+                nl.start,
+                nl.index,
+                h,
+                lx,
+                ly,
+                n,
+            )
+
+        u0[:] = pt.u
+        v0[:] = pt.v
+        rates(l0x, l0y)
+        # Y1 = Y0 + mu~_1 tau L(Y0)
+        pt.u[:n][fluid] = u0[:n][fluid] + coef[1, 2] * tau * l0x[:n][fluid]
+        pt.v[:n][fluid] = v0[:n][fluid] + coef[1, 2] * tau * l0y[:n][fluid]
+        u2[:], v2[:] = u0, v0
+        for j in range(2, s + 1):
+            if images:
+                self._refresh(pt.u, pt.v)
+            self.prepare(viscosity=False)
+            rates(l1x, l1y)
+            u1[:], v1[:] = pt.u, pt.v
+            mu, nu, mu_t, gamma_t = coef[j]
+            rkl2_combine(
+                mu,
+                nu,
+                mu_t,
+                gamma_t,
+                tau,
+                pt.kind,
+                u0,
+                v0,
+                u1,
+                v1,
+                u2,
+                v2,
+                l0x,
+                l0y,
+                l1x,
+                l1y,
+                pt.u,
+                pt.v,
+                n,
+            )
+            u2[:], v2[:] = u1, v1
+        if images:
+            self._refresh(pt.u, pt.v)
+        self.rkl2_stage_counts[s] += 1
+        return s
 
     def post_step(self, dt: float) -> None:
         """Friction boundary (SPEC §2.5), shifting (§1.11) and wetting (§1.9b) after a step."""

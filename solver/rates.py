@@ -58,6 +58,7 @@ def fluid_rates(
     diffusion_w: np.ndarray,
     rho_w: np.ndarray,
     drho_w: np.ndarray,
+    viscous: bool,
     n_owned: int,
 ) -> None:
     """Accelerations (Eq. 17), density rates (Eq. 6) and pore-water density rates (§1.9b A).
@@ -67,7 +68,9 @@ def fluid_rates(
     Ghost neighbours show ``(uw, vw)`` to continuity, ``(uvx, uvy)`` to viscosity and take the
     viscosity of i. With ``pore`` a wet grain's pore water shares the mixture's volumetric
     strain, ``drho_w/dt = -rho_w div + D^w``, where D^w is the frozen incremental diffusion of
-    ``field_w`` (delta-rho_w) over the pore members (water, wet grains, ghosts).
+    ``field_w`` (delta-rho_w) over the pore members (water, wet grains, ghosts). Without
+    ``viscous`` the viscous term is left out (it is then integrated separately, see
+    :mod:`solver.super_time_stepping`).
     """
     s2 = 4.0 * h * h
     diffuse = refresh_diffusion and mode != NONE and delta > 0.0
@@ -111,7 +114,10 @@ def fluid_rates(
                 etaij = 2.0 * etai
             div += divergence_pair(ucx - ui, ucy - vi, fv, rx, ry)
             px, py = pressure_pair(pi, p[j], fv, rx, ry)
-            vx, vy = viscous_pair(etaij, fv, r2, h, ui - uvj, vi - vvj)
+            if viscous:
+                vx, vy = viscous_pair(etaij, fv, r2, h, ui - uvj, vi - vvj)
+            else:
+                vx, vy = 0.0, 0.0
             fx += px + vx
             fy += py + vy
             if diffuse and includes(mode, kind[j], phase[i], phase[j]):

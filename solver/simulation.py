@@ -31,6 +31,7 @@ from .eos import pressure_array
 from .geometry import Wall, segment_table, signed_distance_many
 from .integrator import RK4Integrator
 from .particles import KIND_FLUID, ParticleSet
+from .rigid import RigidBodySpec
 from .shifting import ShiftingParameters
 
 # Steps between energy checks: an acoustic instability grows over hundreds of steps, and the
@@ -45,6 +46,8 @@ class Scene:
     ``bounds = (xmin, xmax, ymin, ymax)``: a fluid particle leaving them is deactivated and
     counted (SPEC §2.6), except across a side that ``periodic`` (x, y) makes periodic with the
     bounds as period. ``walls`` are used to detect particles passing through a wall.
+    ``bodies`` are rigid bodies (SPEC §3) whose R particles are the ghosts with ``body`` equal
+    to their index in the list; fluid particles are not checked against them.
     """
 
     particles: ParticleSet
@@ -56,6 +59,7 @@ class Scene:
     name: str = "scene"
     periodic: tuple[bool, bool] = (False, False)
     shifting: ShiftingParameters | None = None
+    bodies: list[RigidBodySpec] = field(default_factory=list)
 
 
 @dataclass(frozen=True)
@@ -80,6 +84,7 @@ class ParticleView:
     pe: np.ndarray
     gdot: np.ndarray
     wet: np.ndarray
+    phi_p: np.ndarray
 
     @classmethod
     def of(cls, pt: ParticleSet, t: float, step: int, numerics: Numerics) -> ParticleView:
@@ -104,6 +109,7 @@ class ParticleView:
             pe=pt.pe[f].copy(),
             gdot=pt.gdot[f].copy(),
             wet=pt.wet[f].copy(),
+            phi_p=pt.phi_p[f].copy(),
         )
 
 
@@ -126,7 +132,14 @@ class Event:
 
 @dataclass
 class RunSummary:
-    """What a run did: steps, cost, events, the limiter histogram and a conservation history."""
+    """What a run did: steps, cost, events, the limiter histogram and a conservation history.
+
+    ``bodies`` is the rigid-body history: one row per body and step with the state at the
+    step's start and the hydrodynamic load of its first stage (columns of
+    :meth:`solver.rigid_coupling.RigidCoupler.rows` plus ``t``), and a last row per body at the
+    end of the run (loads NaN). ``body_stop_t`` holds the exact stop time of each
+    :class:`~solver.rigid.ConstrainedSlide` body that stopped (Hermite root within the step).
+    """
 
     t: float = 0.0
     n_steps: int = 0
@@ -142,6 +155,23 @@ class RunSummary:
     n_deactivated: int = 0
     n_penetrated: int = 0
     min_wall_distance: float = float("inf")
+    bodies: list[dict[str, float]] = field(default_factory=list)
+    body_stop_t: dict[str, float] = field(default_factory=dict)
+
+
+class CoupledEnergyMonitor(EnergyMonitor):
+    """Fluid energy plus ``body_energy``, the rigid bodies' kinetic and potential energy, which
+    the time loop sets before every check: a falling body feeds the fluid, so only the sum of
+    both is bounded by its start (the bodies' plastic stops and contacts only remove energy)."""
+
+    def __init__(
+        self, pt: ParticleSet, physics: Physics, numerics: Numerics, body_energy: float
+    ) -> None:
+        self.body_energy = body_energy
+        super().__init__(pt, physics, numerics)
+
+    def total(self, pt: ParticleSet) -> float:
+        return super().total(pt) + self.body_energy
 
 
 @dataclass(frozen=True)
@@ -217,6 +247,7 @@ def simulate(
         scene.particles = saved["scene"].particles
         observers, summary, t, step = (saved[k] for k in ("observers", "summary", "t", "step"))
         penetrated = saved["penetrated"]
+        body_states, body_rates = saved["body_states"], saved["body_rates"]
     else:
         summary = RunSummary(
             n_fluid_initial=scene.particles.n_fluid,
@@ -224,11 +255,23 @@ def simulate(
         )
         t, step = 0.0, 0
         penetrated: set[int] = set()
+        body_states = body_rates = None
     pt0 = scene.particles
     num, phy = scene.numerics, scene.physics
     integ = RK4Integrator(
-        pt0, phy, num, scene.bounds, scene.periodic, scene.phases, scene.walls, scene.shifting
+        pt0,
+        phy,
+        num,
+        scene.bounds,
+        scene.periodic,
+        scene.phases,
+        scene.walls,
+        scene.shifting,
+        scene.bodies,
+        body_states,
+        body_rates,
     )
+    coupler = integ.coupler
     seg = segment_table(scene.walls)
     times = _sample_times(observers, t_end)
     cursor = {id(o): 0 for o in observers}
@@ -258,7 +301,9 @@ def simulate(
         monitor = (
             saved["monitor"]
             if resume_from is not None
-            else EnergyMonitor(integ.particles, phy, num)
+            else CoupledEnergyMonitor(
+                integ.particles, phy, num, coupler.energy() if coupler else 0.0
+            )
         )
         k_next = int(np.searchsorted(times, t - 1e-12))
         if k_next < len(times) and abs(times[k_next] - t) <= 1e-12:
@@ -266,12 +311,25 @@ def simulate(
             k_next += 1
         while k_next < len(times):
             target = times[k_next]
+            t_start = t
             dt, limiter = integ.step(target - t)
             step += 1
             t += dt
             if limiter == "output" or abs(t - target) <= 1e-9 * max(1.0, target):
                 t = target
             summary.limiters[limiter] += 1
+            if coupler is not None:
+                summary.bodies.extend({"t": t_start, **row} for row in coupler.record)
+                for name, frac in coupler.stop_fraction.items():
+                    summary.body_stop_t[name] = t_start + frac * dt
+                    summary.events.append(
+                        Event(
+                            t,
+                            "body_stopped",
+                            f"body {name!r} stopped at t = {t_start + frac * dt:.5f} s",
+                        )
+                    )
+                monitor.body_energy = coupler.energy()
             pt = integ.particles
             summary.particle_steps += pt.n_fluid
             check_state(pt, t, step, phy, num, len(penetrated))
@@ -357,6 +415,8 @@ def simulate(
                         "step": step,
                         "penetrated": penetrated,
                         "monitor": monitor,
+                        "body_states": coupler.states if coupler else None,
+                        "body_rates": coupler.rates if coupler else None,
                     },
                 )
                 last_ckpt = time.perf_counter()
@@ -369,6 +429,8 @@ def simulate(
         scene.particles = integ.particles
         raise
     prog(t, step, dt, limiter, integ.particles.n_fluid, force=True)
+    if coupler is not None:
+        summary.bodies.extend({"t": t, **row} for row in coupler.rows(loads=False))
     scene.particles = integ.particles
     summary.t, summary.n_steps = t, step
     summary.wall_s = time.perf_counter() - wall0

@@ -70,6 +70,7 @@ class ChannelFlow(Case):
             "wall_speed": 0.0,
             "c0": 2.0,
             "cfl": 1.25,
+            "viscous_integrator": "explicit",
             "delta": 0.1,
             "density_diffusion": "incremental_same_phase",
         }

@@ -26,6 +26,7 @@ from cases.metrics import profile_errors, run_health_metrics
 from cases.probes import SlideProfiles, Snapshots, WaveGauges
 from cases.references import ReferenceDataError, grilli_profiles
 from solver.config import Granular, Phase, Physics
+from solver.effective_viscosity import smoothed_density
 from solver.geometry import Wall, build_ghosts, lattice_points, signed_distance
 from solver.particles import make_particles
 from solver.pore_pressure import hydrostatic_pore_density
@@ -70,6 +71,7 @@ class GranularSlide(Case):
             "eta_water": 1.0e-3,
             "time_shift": 0.0,
             "output_dt": 0.01,
+            "viscous_integrator": "explicit",
             "max_density_deviation": 0.1,
             "on_wall_penetration": "warn",
         }
@@ -304,8 +306,16 @@ class GranularSlide(Case):
         notes: list[str] = []
         if len(observers) > 2:
             tables["gauges"] = observers[2].frame()
+        # Eqs. 13-15: phi0 from the bulk density, pores filled with water (or air in a dry
+        # slide), as the diagnostic smoothed density
+        rho_f = params["rho_water"] if self.has_water(params) else 0.0
+        phi0 = (params["rho_bulk"] - rho_f) / (params["rho_grain"] - rho_f)
         for t, frame in snaps.frames.items():
-            tables[f"particles_t{t:.4g}"] = frame
+            tables[f"particles_t{t:.4g}"] = frame.assign(
+                rho_smoothed_kg_m3=smoothed_density(
+                    frame["phi_p"].to_numpy(), phi0, params["rho_grain"], rho_f
+                )
+            )
         area0 = 0.5 * params["pile_height"] ** 2 / self.tan_slope(params)
         bed = self.bed(params)(profiles.x)
         for t, y in profiles.profiles.items():
@@ -445,6 +455,23 @@ class GrilliSubmerged(GranularSlide):
             "time_shift": 0.12,
             "profile_x": (-0.16, 1.2),
         }
+
+    # SPEC §5.4 "Extreme tests": one parameter at a time away from the smoke tier's defaults,
+    # so the report can say which choice moves the NRMSE and by how much (never per time).
+    sensitivity = (
+        {"eta_max": 1000.0},
+        {"m": 10.0},
+        {"m": 1000.0},
+        {"pore_pressure": "B"},
+        {"pore_pressure": "C"},
+        {"mu_w": 0.0},
+        {"mu_w": 0.3},
+        {"viscous_wall": "no_slip"},
+        {"viscous_integrator": "rkl2"},
+    )
+
+    def matrix(self, tier: str) -> tuple[Mapping[str, Any], ...]:
+        return (*self.validation_matrix, *(self.sensitivity if tier == "smoke" else ()))
 
     def reference_profiles(self) -> dict[str, Any]:
         try:

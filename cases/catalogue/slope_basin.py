@@ -54,6 +54,7 @@ class SlopeBasin(Case):
             "t_end": 3.0,
             "c0": 20.0,
             "cfl": 1.25,
+            "viscous_integrator": "explicit",
             "eos_gamma": 1.0,
             "delta": 0.1,
             "density_diffusion": "incremental",

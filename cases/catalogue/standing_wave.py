@@ -81,6 +81,7 @@ class StandingWave(Case):
             "eta": 1e-3,
             "c0": 22.0,
             "cfl": 1.25,
+            "viscous_integrator": "explicit",
             "delta": 0.1,
             "density_diffusion": "incremental",
             "gravity": 9.81,

@@ -55,6 +55,7 @@ class TaylorGreen(Case):
             "rho0": 1.0,
             "c0": 10.0,
             "cfl": 1.25,
+            "viscous_integrator": "explicit",
             "delta": 0.1,
             "density_diffusion": "incremental_same_phase",
             "output_dt": 0.1,

@@ -135,11 +135,39 @@ def _nrmse_table(runs: list[dict[str, Any]]) -> str:
     return table(rows)
 
 
+def _sensitivity_table(runs: list[dict[str, Any]]) -> str:
+    """NRMSE of every run of the tier against the tier's default run (SPEC §5.4 sensitivities)."""
+    base = next((r for r in runs if r["variant"] == "default"), None)
+    if base is None or len(runs) < 2:
+        return ""
+    keys = (
+        "nrmse_range_t0.17",
+        "nrmse_range_t0.47",
+        "nrmse_range_t0.17_shift0.12",
+        "nrmse_range_t0.47_shift0.12",
+    )
+    rows = []
+    for r in sorted(runs, key=lambda r: (r["variant"] != "default", r["variant"])):
+        row: dict[str, Any] = {"parameters": r["variant"], "status": r["status"]}
+        for k in keys:
+            v = r["metrics"].get(k, float("nan"))
+            row[k.replace("nrmse_range_", "")] = v
+            if r is not base:
+                row[f"d {k.replace('nrmse_range_', '')}"] = v - base["metrics"].get(k, float("nan"))
+        row["wall s"] = r["wall_s"]
+        rows.append(row)
+    cols = list(rows[-1])
+    return "<p>Sensitivity of the NRMSE (range-normalised) to one parameter at a time:</p>" + table(
+        rows, cols
+    )
+
+
 def section(runs: list[dict[str, Any]]) -> str:
     """Profiles, fields, gauges and (Grilli) the NRMSE table of every plain run of a tier."""
     plain = [r for r in runs if "converge-" not in r["_dir"]]
     parts = []
-    for run in plain:
+    shown = [r for r in plain if r["variant"] == "default"] or plain[:1]
+    for run in shown:
         ref = run.get("reference", {})
         parts.append(
             f"<h4>{html.escape(run['variant'])} ({html.escape(run['status'])}, "
@@ -158,5 +186,6 @@ def section(runs: list[dict[str, Any]]) -> str:
             parts.append(table(errors.to_dict("records")))
     if plain and plain[0]["case"] == "grilli-submerged":
         parts.append("<p>NRMSE (range-normalised) beside the paper's reported values:</p>")
-        parts.append(_nrmse_table(plain))
+        parts.append(_nrmse_table(shown))
+        parts.append(_sensitivity_table(plain))
     return "\n".join(parts)

@@ -1,0 +1,133 @@
+"""Runge-Kutta-Legendre super-time-stepping of the viscous term (RKL2; Meyer, Balsara & Aslam
+2014), Strang-split from the RK4 step of the rest of the equations.
+
+Stiff viscosity (a granular cap eta_max of 1e3 Pa s) limits the explicit step to
+``0.125 h^2 / nu`` (Eq. 34), 30-170 times below the acoustic step (SPEC §4.2, §5.6). Here a step
+of the acoustic/force limit is taken as ``V(dt/2) A(dt) V(dt/2)``: A is RK4 without the viscous
+term, V advances ``du/dt = L(u)`` (the Morris viscous operator of Eq. 17, positions, densities and
+viscosities frozen over the half step) by an s-stage RKL2 scheme, which is second-order and
+stable for ``tau <= dt_explicit (s^2 + s - 2)/4``. The stage count follows from the ratio of the
+half step to the explicit viscous step. The splitting error is second order in dt; the frozen
+viscosity makes the mu(I) nonlinearity lag by at most half a step.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from .kernels import dw_over_r
+from .momentum import harmonic_viscosity, viscous_pair
+from .particles import KIND_FLUID
+
+
+def rkl2_stages(tau: float, dt_explicit: float) -> int:
+    """Smallest s >= 2 with ``tau <= dt_explicit (s^2 + s - 2) / 4``."""
+    ratio = tau / dt_explicit
+    s = math.ceil((-1.0 + math.sqrt(9.0 + 16.0 * ratio)) / 2.0 - 1e-12)
+    return max(2, s)
+
+
+def rkl2_coefficients(s: int) -> np.ndarray:
+    """Rows j = 0..s of (mu_j, nu_j, mu~_j, gamma~_j) of RKL2 (Meyer et al. 2014, Eq. 16-17).
+
+    ``b_0 = b_1 = b_2 = 1/3``, ``b_j = (j^2 + j - 2)/(2 j (j + 1))``, ``a_j = 1 - b_j``,
+    ``w_1 = 4/(s^2 + s - 2)``; ``mu~_1 = b_1 w_1``; for j >= 2 ``mu_j = (2j - 1)/j b_j/b_(j-1)``,
+    ``nu_j = -(j - 1)/j b_j/b_(j-2)``, ``mu~_j = mu_j w_1``, ``gamma~_j = -a_(j-1) mu~_j``.
+    """
+    b = np.array(
+        [1.0 / 3.0 if j < 3 else (j * j + j - 2.0) / (2.0 * j * (j + 1.0)) for j in range(s + 1)]
+    )
+    a = 1.0 - b
+    w1 = 4.0 / (s * s + s - 2.0)
+    c = np.zeros((s + 1, 4))
+    c[1, 2] = b[1] * w1
+    for j in range(2, s + 1):
+        mu = (2.0 * j - 1.0) / j * b[j] / b[j - 1]
+        nu = -(j - 1.0) / j * b[j] / b[j - 2]
+        c[j] = (mu, nu, mu * w1, -a[j - 1] * mu * w1)
+    return c
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def viscous_rates(
+    x: np.ndarray,
+    y: np.ndarray,
+    u: np.ndarray,
+    v: np.ndarray,
+    rho: np.ndarray,
+    vol: np.ndarray,
+    eta: np.ndarray,
+    kind: np.ndarray,
+    uvx: np.ndarray,
+    uvy: np.ndarray,
+    nstart: np.ndarray,
+    nindex: np.ndarray,
+    h: float,
+    ax: np.ndarray,
+    ay: np.ndarray,
+    n_owned: int,
+) -> None:
+    """The viscous acceleration alone (the viscous part of Eq. 17, as in the fused pass)."""
+    s2 = 4.0 * h * h
+    for i in prange(n_owned):
+        if kind[i] != KIND_FLUID:
+            continue
+        fx = 0.0
+        fy = 0.0
+        for k in range(nstart[i], nstart[i + 1]):
+            j = nindex[k]
+            rx = x[i] - x[j]
+            ry = y[i] - y[j]
+            r2 = rx * rx + ry * ry
+            if r2 >= s2:
+                continue
+            fv = dw_over_r(np.sqrt(r2), h) * vol[j]
+            if kind[j] == KIND_FLUID:
+                etaij = harmonic_viscosity(eta[i], eta[j])
+                du = u[i] - u[j]
+                dv = v[i] - v[j]
+            else:
+                etaij = 2.0 * eta[i]
+                du = u[i] - uvx[j]
+                dv = v[i] - uvy[j]
+            vx, vy = viscous_pair(etaij, fv, r2, h, du, dv)
+            fx += vx
+            fy += vy
+        ax[i] = fx / rho[i]
+        ay[i] = fy / rho[i]
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def rkl2_combine(
+    mu: float,
+    nu: float,
+    mu_t: float,
+    gamma_t: float,
+    tau: float,
+    kind: np.ndarray,
+    u0: np.ndarray,
+    v0: np.ndarray,
+    u1: np.ndarray,
+    v1: np.ndarray,
+    u2: np.ndarray,
+    v2: np.ndarray,
+    l0x: np.ndarray,
+    l0y: np.ndarray,
+    l1x: np.ndarray,
+    l1y: np.ndarray,
+    u: np.ndarray,
+    v: np.ndarray,
+    n_owned: int,
+) -> None:
+    """One RKL2 stage, written to (u, v):
+    ``Y_j = mu Y_(j-1) + nu Y_(j-2) + (1 - mu - nu) Y_0 + tau (mu~ L(Y_(j-1)) + gamma~ L(Y_0))``
+    with Y_(j-1) = (u1, v1) and Y_(j-2) = (u2, v2)."""
+    c0 = 1.0 - mu - nu
+    for i in prange(n_owned):
+        if kind[i] != KIND_FLUID:
+            continue
+        u[i] = mu * u1[i] + nu * u2[i] + c0 * u0[i] + tau * (mu_t * l1x[i] + gamma_t * l0x[i])
+        v[i] = mu * v1[i] + nu * v2[i] + c0 * v0[i] + tau * (mu_t * l1y[i] + gamma_t * l0y[i])
