@@ -1,7 +1,9 @@
 """Print and record particle-stage updates and pair interactions per second (1 and 2 threads).
 
 Writes ``reports/bench.json`` with ``particle_stage_updates_per_s`` and ``pair_interactions_per_s``
-keyed by thread count (a contract read by other tools), plus the full-step wall time.
+keyed by thread count (a contract read by other tools), plus the full-step wall time and the
+wall time per simulated second of the Grilli slide at dx = 8 mm (eta_max = 1e3 Pa s) with the
+explicit and the RKL2 viscous integrator (``grilli_wall_s_per_simulated_s``).
 """
 
 from __future__ import annotations
@@ -15,6 +17,24 @@ import numba
 
 from benchmarks.workload import build, interacting_pairs
 from cases.harness import git_commit, write_json_atomic
+from cases.registry import get_case
+from solver.simulation import simulate
+
+# Simulated time of the Grilli cost sample: past the release transient, where the slide moves
+# and the viscous limit binds (it is the last of these windows that is timed).
+GRILLI_WINDOW_S = (0.05, 0.1)
+
+
+def grilli_cost(integrator: str) -> tuple[float, dict[str, int]]:
+    """Wall seconds per simulated second of grilli-submerged at the standard tier's dx."""
+    case = get_case("grilli-submerged")
+    params = case.resolve("standard", sets={"viscous_integrator": integrator})
+    scene = case.build(params)
+    simulate(scene, GRILLI_WINDOW_S[0], progress=False)
+    t0 = time.perf_counter()
+    summary = simulate(scene, GRILLI_WINDOW_S[1] - GRILLI_WINDOW_S[0], progress=False)
+    wall = time.perf_counter() - t0
+    return wall / (GRILLI_WINDOW_S[1] - GRILLI_WINDOW_S[0]), dict(summary.limiters)
 
 
 def _best(fn, repeats: int) -> float:
@@ -59,6 +79,16 @@ def main() -> None:
             f"{pairs / t_full:.3e} pair interactions per second; frozen-diffusion stage "
             f"{n_fluid / t_frozen:.3e} updates/s; full RK4 step {t_step:.3f} s"
         )
+    out["grilli_wall_s_per_simulated_s"] = {}
+    for integrator in ("explicit", "rkl2"):
+        per_s, limiters = grilli_cost(integrator)
+        out["grilli_wall_s_per_simulated_s"][integrator] = per_s
+        print(
+            f"grilli-submerged, dx = 8 mm, {integrator} viscosity ({max_threads} thread(s)): "
+            f"{per_s:.0f} wall s per simulated s (steps by limiter {limiters})"
+        )
+    gain = out["grilli_wall_s_per_simulated_s"]
+    print(f"RKL2 speed-up at this dx: {gain['explicit'] / gain['rkl2']:.2f}x")
     path = Path(__file__).resolve().parent.parent / "reports" / "bench.json"
     write_json_atomic(path, out)
     print(f"written {path}")

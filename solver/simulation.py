@@ -247,7 +247,7 @@ def simulate(
         scene.particles = saved["scene"].particles
         observers, summary, t, step = (saved[k] for k in ("observers", "summary", "t", "step"))
         penetrated = saved["penetrated"]
-        body_states, body_rates = saved["body_states"], saved["body_rates"]
+        body_states, body_rates = saved.get("body_states"), saved.get("body_rates")
     else:
         summary = RunSummary(
             n_fluid_initial=scene.particles.n_fluid,

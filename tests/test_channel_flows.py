@@ -11,8 +11,7 @@ from cases.registry import get_case
 def run(tmp_path, name, tier="smoke", **sets):
     case = get_case(name)
     params = case.resolve(tier, sets={k: str(v) for k, v in sets.items()})
-    return run_case(case, params, tmp_path / f"{name}-{params['dx']}", tier=tier,
-                    progress=False)
+    return run_case(case, params, tmp_path / f"{name}-{params['dx']}", tier=tier, progress=False)
 
 
 @pytest.mark.parametrize("name", ["poiseuille", "couette"])

@@ -98,4 +98,4 @@ def test_guided_and_planar_wedges_agree_over_a_short_run(guided):
     # it slides along the slope without tipping (measured 3e-7 rad)
     assert hist_p.angle_rad.abs().max() < 1e-4
     drift = (hist_p.x_m - hist_p.x_m.iloc[0]) - (hist_p.y_m.iloc[0] - hist_p.y_m)
-    assert np.abs(drift).max() < 1e-3 * params["dx"]  # stays on the slope (measured 1e-7 m)
+    assert np.abs(drift).max() < 1e-3 * params["dx"]  # stays on the slope (measured 1.5e-7 m)

@@ -14,7 +14,7 @@ from solver.integrator import RK4Integrator
 from solver.interpolation import surface_height
 from solver.rigid import ConstrainedSlide, PlanarContact, RigidBodySpec
 from solver.rigid_coupling import make_particles_with_bodies, uncovered
-from solver.simulation import Scene, simulate
+from solver.simulation import Checkpointing, Scene, simulate
 
 G = 9.81
 NO_WALLS = GhostLayer(np.zeros((0, 2)), np.zeros((0, 2)))
@@ -203,3 +203,24 @@ def test_heinrich_wedge_without_water_follows_the_exact_slide():
     moved = np.column_stack([p.x[sel], p.y[sel]]) - r0[np.argsort(ids0)]
     np.testing.assert_allclose(moved, np.tile(stop * t_hat, (len(sel), 1)), atol=1e-13)
     assert np.all(p.uw[sel] == 0.0) and np.all(p.awy[sel] == 0.0)  # at rest, stopped
+
+
+def test_checkpoint_resume_carries_the_body_state(tmp_path):
+    dx = 0.04
+
+    def scene() -> Scene:
+        spec = RigidBodySpec("box", square(0.2, 0.2, 0.16, 0.08), 700.0, PlanarContact((), 0.0, dx))
+        return tank_scene(0.6, 0.4, dx, spec)
+
+    ref = scene()
+    full = pd.DataFrame(simulate(ref, 0.1, progress=False).bodies).iloc[-1]
+    part = scene()
+    ck = tmp_path / "run.ckpt"
+    simulate(part, 0.04, progress=False, checkpointing=Checkpointing(str(ck), every_s=0.0))
+    end = pd.DataFrame(simulate(part, 0.1, resume_from=str(ck), progress=False).bodies).iloc[-1]
+    # same steps from the same state; the rebuilt neighbour list reorders sums: round-off
+    np.testing.assert_allclose(np.sort(ref.particles.y), np.sort(part.particles.y), atol=1e-12)
+    assert end.y_m - 0.24 > 0.1 * dx  # the light box rises (measured 7.1 mm by 0.1 s)
+    np.testing.assert_allclose(
+        end[["x_m", "y_m", "v_m_s"]], full[["x_m", "y_m", "v_m_s"]], atol=1e-12
+    )

@@ -271,7 +271,12 @@ class GranularSlide(Case):
                 0.25 * dx,
                 every,
             ),
-            Snapshots(np.array([t for t in self.snapshot_times if t <= params["t_end"] + 1e-12])),
+            Snapshots(
+                np.union1d(
+                    [t for t in self.snapshot_times if t <= params["t_end"] + 1e-12],
+                    [params["t_end"]],
+                )
+            ),
         ]
         if self.has_water(params):
             inside = {k: v for k, v in self.gauges.items() if v < params["x_end"] - 4.0 * dx}
@@ -325,6 +330,15 @@ class GranularSlide(Case):
             metrics["front_x_m_final"] = float(extent["front_x_m"].iloc[-1])
             metrics["tail_x_m_final"] = float(extent["tail_x_m"].iloc[-1])
             metrics["max_grain_speed_m_s"] = float(extent["max_speed_m_s"].max())
+            metrics["max_grain_speed_final_m_s"] = float(extent["max_speed_m_s"].iloc[-1])
+            # SPEC §5.3 "Final": the first time every grain is slower than 0.01 sqrt(g h0)
+            slow = extent["max_speed_m_s"] < 0.01 * math.sqrt(
+                params["gravity"] * params["pile_height"]
+            )
+            started = extent["t_s"] > 0.0
+            metrics["rest_time_s"] = (
+                float(extent["t_s"][slow & started].iloc[0]) if (slow & started).any() else math.nan
+            )
         refs = self.reference_profiles()
         reference: dict[str, Any] = {"note": self.reference_note, "profiles": {}}
         comparisons = []
@@ -387,6 +401,9 @@ class TajnesaeiDry(GranularSlide):
     # [T] = t / sqrt(h0/g), h0 = 0.06 m: [T] = 1, 2, 3
     profile_times = (0.0782, 0.1564, 0.2347)
     snapshot_times = (0.0, 0.0782, 0.1564, 0.2347)
+    # free-slip ghosts leave the base to the friction boundary alone (SPEC §2.5, §6.8); the
+    # no-slip base lets the mu(I) stress act on the ramp and floor (SPEC §2.3 option)
+    validation_matrix = ({}, {"viscous_wall": "no_slip"})
     tiers = {
         "smoke": Tier(
             0.004, 0.25, "dx = 4 mm (15 rows), eta_max = 10 Pa s: a minute", {"eta_max": 10.0}
