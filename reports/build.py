@@ -15,6 +15,7 @@ from reports.figures import (
     channel_flows,
     convergence,
     granular_slides,
+    heinrich_wedge,
     history,
     stability,
     stratified_column,
@@ -29,6 +30,7 @@ FIGURE_SECTIONS = {
     "tajnesaei-dry": granular_slides.section,
     "grilli-submerged": granular_slides.section,
     "viroulet-subaerial": granular_slides.section,
+    "heinrich-wedge": heinrich_wedge.section,
 }
 TIER_ORDER = ("smoke", "standard", "paper", "long")
 # key metrics of the summary table besides the column's probe errors
@@ -74,7 +76,10 @@ def _summary_rows(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "particles": r["n_particles"],
                 "steps": r["n_steps"],
                 "wall s": r["wall_s"],
-                "key metrics": ", ".join(f"{k} = {v:.3g}" for k, v in key.items()),
+                "key metrics": ", ".join(
+                    f"{k} = {v:.3g}" if isinstance(v, int | float) else f"{k} = n/a"
+                    for k, v in key.items()
+                ),
                 "commit": r["git_commit"][:12],
             }
         )

@@ -74,6 +74,11 @@ class HeinrichWedge(Case):
         "rho-1000": {"rho_body": 1000.0},
     }
 
+    def matrix(self, tier: str) -> tuple[Mapping[str, Any], ...]:
+        """At the smoke tier also the friction and motion-model variants (seconds each)."""
+        extra = tuple(self.variants[k] for k in ("mu-0", "mu-0.1", "planar", "rho-1000"))
+        return (*self.validation_matrix, *(extra if tier == "smoke" else ()))
+
     def default_parameters(self) -> dict[str, Any]:
         return {
             "dx": 0.01,

@@ -24,6 +24,11 @@ def svg(fig: plt.Figure) -> str:
     return text[text.index("<svg") :]
 
 
+def number(value: Any) -> float:
+    """A metric as a float; absent or JSON null (a NaN written out) becomes NaN."""
+    return float(value) if isinstance(value, int | float) else float("nan")
+
+
 def table(rows: list[dict[str, Any]], columns: list[str] | None = None) -> str:
     """An HTML table; floats get 4 significant digits, NaN shows as an en dash."""
     if not rows:

@@ -14,7 +14,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from cases.references import ReferenceDataError, grilli_profiles
-from reports.figures.common import load_table, svg, table
+from reports.figures.common import load_table, number, svg, table
 
 # Paper Table (Qi et al. 2022, §4.4): NRMSE of the Grilli profiles at 0.17 s and 0.47 s.
 PAPER_GRILLI_NRMSE = {
@@ -126,8 +126,8 @@ def _nrmse_table(runs: list[dict[str, Any]]) -> str:
             rows.append(
                 {
                     "model": f"this suite ({r['variant']}{', +0.12 s' if shift else ''})",
-                    "0.17 s": m.get(f"nrmse_range_t0.17{shift}", float("nan")),
-                    "0.47 s": m.get(f"nrmse_range_t0.47{shift}", float("nan")),
+                    "0.17 s": number(m.get(f"nrmse_range_t0.17{shift}")),
+                    "0.47 s": number(m.get(f"nrmse_range_t0.47{shift}")),
                     "wall s": r["wall_s"],
                     "dx": r["dx"],
                 }
@@ -150,10 +150,10 @@ def _sensitivity_table(runs: list[dict[str, Any]]) -> str:
     for r in sorted(runs, key=lambda r: (r["variant"] != "default", r["variant"])):
         row: dict[str, Any] = {"parameters": r["variant"], "status": r["status"]}
         for k in keys:
-            v = r["metrics"].get(k, float("nan"))
+            v = number(r["metrics"].get(k))
             row[k.replace("nrmse_range_", "")] = v
             if r is not base:
-                row[f"d {k.replace('nrmse_range_', '')}"] = v - base["metrics"].get(k, float("nan"))
+                row[f"d {k.replace('nrmse_range_', '')}"] = v - number(base["metrics"].get(k))
         row["wall s"] = r["wall_s"]
         rows.append(row)
     cols = list(rows[-1])
