@@ -99,3 +99,31 @@ def test_guided_and_planar_wedges_agree_over_a_short_run(guided):
     assert hist_p.angle_rad.abs().max() < 1e-4
     drift = (hist_p.x_m - hist_p.x_m.iloc[0]) - (hist_p.y_m.iloc[0] - hist_p.y_m)
     assert np.abs(drift).max() < 1e-3 * params["dx"]  # stays on the slope (measured 1.5e-7 m)
+
+
+def test_a_displacement_record_dropped_into_reference_data_is_compared(
+    guided, tmp_path, monkeypatch
+):
+    """A CSV in reference_data/heinrich1992/ (t_s, dy_m) is picked up and compared (RMSE).
+
+    The file here is a test fixture written from the run itself plus a known offset, so the
+    expected RMSE is that offset exactly; it is not experimental data.
+    """
+    params, out, summary = guided
+    hist = out.tables["wedge"]
+    folder = tmp_path / "heinrich1992"
+    folder.mkdir()
+    t = np.linspace(0.0, T_SHORT, 9)
+    offset = 0.003
+    dy = np.interp(t, hist.t, hist.dy_m) + offset
+    (folder / "fixture.csv").write_text(
+        "t_s,dy_m\n" + "".join(f"{float(a)!r},{float(b)!r}\n" for a, b in zip(t, dy, strict=True))
+    )
+    monkeypatch.setenv("LANDSLIDE_VV_REFERENCE_DATA", str(tmp_path))
+    scene = CASE.build(params)
+    observers = CASE.observers(params, scene)
+    summary = simulate(scene, T_SHORT, observers, progress=False)
+    compared = CASE.evaluate(params, scene, observers, summary)
+    # same run, same interpolation: the RMSE is the offset to round-off
+    assert compared.metrics["dy_rmse_m"] == pytest.approx(offset, rel=1e-9)
+    assert "fixture.csv" in compared.reference["data"]
