@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from matplotlib.path import Path
 from numba import njit
+from scipy.spatial import cKDTree
 
 from .config import ConfigError
 
@@ -190,3 +191,17 @@ def lattice_points(
     if walls:
         pts = pts[signed_distance(pts, walls) >= 0.5 * dx - 1e-9 * dx]
     return pts
+
+
+def far_from(points: np.ndarray, others: np.ndarray, min_distance: float) -> np.ndarray:
+    """Mask of the points (n, 2) at least ``min_distance`` from every one of ``others`` (m, 2).
+
+    The filling rule of SPEC §2.1 step 4 for one particle set next to another (water beside
+    grains, fluid beside a rigid body's particles).
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    oth = np.asarray(others, dtype=float).reshape(-1, 2)
+    if len(oth) == 0 or len(pts) == 0:
+        return np.ones(len(pts), bool)
+    dist, _ = cKDTree(oth).query(pts, k=1)
+    return dist >= min_distance

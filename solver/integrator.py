@@ -234,6 +234,11 @@ class RK4Integrator:
             for k, ph in enumerate(self.phases)
             if ph.granular is not None and ph.granular.regime == "submerged"
         ]
+        self.wetting_phases = [
+            k
+            for k, ph in enumerate(self.phases)
+            if ph.granular is not None and ph.granular.regime == "wetting"
+        ]
         if submerged:
             particles.wet[np.isin(particles.phase, submerged) & (particles.kind == KIND_FLUID)] = 1
         self.full = particles
@@ -343,21 +348,13 @@ class RK4Integrator:
         self.prepare(viscosity=self.numerics.viscous_integrator == "explicit")
         self._evaluate_rates(first_stage)
 
-    def prepare(self, viscosity: bool = True) -> None:
-        """EOS, pore pressures, ghost states and (with ``viscosity``) the viscosity pass."""
+    def _ghosts(self) -> None:
+        """Ghost pressures (Eq. 36), viscous velocities and gradients from the fluid state."""
         pt, wk, nl, num, phy = self.full, self.work, self.neighbours, self.numerics, self.physics
         n = self.n_owned
         h, c0 = num.h_m, num.c0_m_s
         gx, gy = phy.gravity_m_s2
         images = len(self.origin) > 0
-        update_pressure_and_volume(
-            pt.rho, pt.rho0, pt.mass, pt.kind, c0, num.eos_gamma, wk.p, pt.vol, n
-        )
-        if self.pore:
-            self._fill_pore_pressure()
-        if images:
-            refresh_positions(pt.x, pt.y, self.origin, self.shift_x, self.shift_y, n)
-            self._refresh(pt.u, pt.v, pt.rho, pt.vol, wk.p, wk.p_pore, pt.rho_w)
         update_ghosts(
             pt.x,
             pt.y,
@@ -404,6 +401,23 @@ class RK4Integrator:
                 wk.pore_grad_x,
                 wk.pore_grad_y,
             )
+
+    def prepare(self, viscosity: bool = True) -> None:
+        """EOS, pore pressures, ghost states and (with ``viscosity``) the viscosity pass."""
+        pt, wk, nl, num, phy = self.full, self.work, self.neighbours, self.numerics, self.physics
+        n = self.n_owned
+        h, c0 = num.h_m, num.c0_m_s
+        gx, gy = phy.gravity_m_s2
+        images = len(self.origin) > 0
+        update_pressure_and_volume(
+            pt.rho, pt.rho0, pt.mass, pt.kind, c0, num.eos_gamma, wk.p, pt.vol, n
+        )
+        if self.pore:
+            self._fill_pore_pressure()
+        if images:
+            refresh_positions(pt.x, pt.y, self.origin, self.shift_x, self.shift_y, n)
+            self._refresh(pt.u, pt.v, pt.rho, pt.vol, wk.p, wk.p_pore, pt.rho_w)
+        self._ghosts()
         if self.viscosity_pass and viscosity:
             cs_l = phy.les_cs * 2.0 * h if phy.les else 0.0
             update_viscosity(
@@ -698,7 +712,9 @@ class RK4Integrator:
         for j in range(2, s + 1):
             if images:
                 self._refresh(pt.u, pt.v)
-            self.prepare(viscosity=False)
+            # positions and densities are frozen over the substep: only the ghosts' viscous
+            # velocities follow the new fluid velocities
+            self._ghosts()
             rates(l1x, l1y)
             u1[:], v1[:] = pt.u, pt.v
             mu, nu, mu_t, gamma_t = coef[j]
@@ -777,11 +793,7 @@ class RK4Integrator:
                 steps,
                 self.shifting,
             )
-        wetting = [
-            k
-            for k, ph in enumerate(self.phases)
-            if ph.granular is not None and ph.granular.regime == "wetting"
-        ]
+        wetting = self.wetting_phases
         if self.pore and wetting:
             dry = (pt.kind[:n] == KIND_FLUID) & np.isin(pt.phase[:n], wetting) & (pt.wet[:n] == 0)
             level = phy.still_water_level_m

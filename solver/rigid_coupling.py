@@ -28,7 +28,7 @@ from matplotlib.path import Path
 from numba import njit, prange
 
 from .config import ConfigError
-from .geometry import GhostLayer
+from .geometry import GhostLayer, far_from
 from .kernels import dw_over_r
 from .momentum import pressure_pair, viscous_pair
 from .particles import KIND_FLUID, KIND_GHOST, ParticleSet, make_particles
@@ -318,8 +318,8 @@ def uncovered(points: np.ndarray, bodies: Sequence[RigidBodySpec], dx: float) ->
             q = pts[chunk]
             on_face = _face_distances(q, spec.polygon).min(axis=1) <= 1e-9 * dx
             inside = Path(spec.polygon).contains_points(q) & ~on_face
-            d = np.hypot(q[:, None, 0] - rp[None, :, 0], q[:, None, 1] - rp[None, :, 1])
-            keep[chunk] &= ~inside & (d.min(axis=1) >= 0.5 * dx - 1e-9 * dx)
+            keep[chunk] &= ~inside
+        keep &= far_from(pts, rp, 0.5 * dx - 1e-9 * dx)
     return keep
 
 

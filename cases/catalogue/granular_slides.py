@@ -27,7 +27,7 @@ from cases.probes import SlideProfiles, Snapshots, WaveGauges
 from cases.references import ReferenceDataError, grilli_profiles
 from solver.config import Granular, Phase, Physics
 from solver.effective_viscosity import smoothed_density
-from solver.geometry import Wall, build_ghosts, lattice_points, signed_distance
+from solver.geometry import Wall, build_ghosts, far_from, lattice_points
 from solver.particles import make_particles
 from solver.pore_pressure import hydrostatic_pore_density
 from solver.simulation import Observer, RunSummary, Scene
@@ -137,17 +137,9 @@ class GranularSlide(Case):
         box = np.array([[x_lo, 0.0], [params["x_end"], 0.0], [params["x_end"], d], [x_lo, d]])
         pts = lattice_points(box, dx, walls)
         pts = pts[pts[:, 1] < d]
-        pts = pts[signed_distance(pts, walls) >= 0.5 * dx - 1e-9 * dx]
         if len(grains):
             inside = Path(self.pile(params)).contains_points(pts)
-            near = np.zeros(len(pts), bool)
-            for chunk in np.array_split(np.arange(len(pts)), max(1, len(pts) // 4096)):
-                dist = np.hypot(
-                    pts[chunk, None, 0] - grains[None, :, 0],
-                    pts[chunk, None, 1] - grains[None, :, 1],
-                ).min(axis=1)
-                near[chunk] = dist < 0.5 * dx
-            pts = pts[~inside & ~near]
+            pts = pts[~inside & far_from(pts, grains, 0.5 * dx)]
         return pts
 
     def initial_pressure(
