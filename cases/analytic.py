@@ -8,6 +8,8 @@ finite-element solver (:mod:`cases.fem1d`) and the tests share.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.special import lambertw
@@ -304,3 +306,67 @@ def mu_i_viscosity(
         eta_max,
     )
     return eta.reshape(gd.shape)
+
+
+@dataclass(frozen=True)
+class TwoLayerModes:
+    """Normal modes of a lower layer (density ``rho_lower``, depth ``h_lower``, rigid bottom)
+    under an upper layer (``rho_upper``, ``h_upper``) with a free surface: linear, inviscid and
+    incompressible, horizontal wavenumber ``k``.
+
+    With time factor exp(lambda t) and Lambda = lambda^2 the dispersion relation (Lamb 1932,
+    §231) is ``Lambda^2 (rho_l coth(k h_l) coth(k h_u) + rho_u) + Lambda rho_l g k (coth(k h_l)
+    + coth(k h_u)) + (rho_l - rho_u) g^2 k^2 = 0``. Heavy over light (rho_u > rho_l) gives one
+    positive root (the Rayleigh-Taylor growth rate sqrt(Lambda)) and one negative root (a
+    surface-gravity wave of frequency sqrt(-Lambda)): a seeded interface starts both.
+    """
+
+    k: float
+    g: float
+    rho_lower: float
+    h_lower: float
+    rho_upper: float
+    h_upper: float
+
+    @property
+    def roots(self) -> tuple[float, float]:
+        """Lambda of the two modes, largest first."""
+        cl, cu = 1.0 / np.tanh(self.k * self.h_lower), 1.0 / np.tanh(self.k * self.h_upper)
+        gk = self.g * self.k
+        a = self.rho_lower * cl * cu + self.rho_upper
+        b = self.rho_lower * gk * (cl + cu)
+        c = (self.rho_lower - self.rho_upper) * gk * gk
+        disc = np.sqrt(b * b - 4.0 * a * c)
+        return float((-b + disc) / (2.0 * a)), float((-b - disc) / (2.0 * a))
+
+    @property
+    def growth_rate(self) -> float:
+        """Rayleigh-Taylor growth rate [1/s]; 0 for a stable stratification."""
+        return float(np.sqrt(max(self.roots[0], 0.0)))
+
+    def _upper_ratio(self, lam: float) -> float:
+        # upper potential b cosh(k z) + c sinh(k z) (z above the interface): b = -c R
+        su, cu = np.sinh(self.k * self.h_upper), np.cosh(self.k * self.h_upper)
+        gk = self.g * self.k
+        return float((lam * su + gk * cu) / (lam * cu + gk * su))
+
+    def shape(self, lam: float, y: ArrayLike) -> FloatArray:
+        """Vertical displacement of mode ``lam`` at height ``y`` for a unit interface
+        displacement: sinh(k y)/sinh(k h_l) below, cosh(k z) - R sinh(k z) above."""
+        y = np.asarray(y, dtype=float)
+        z = y - self.h_lower
+        below = np.sinh(self.k * y) / np.sinh(self.k * self.h_lower)
+        above = np.cosh(self.k * z) - self._upper_ratio(lam) * np.sinh(self.k * z)
+        return np.where(z < 0.0, below, above)
+
+    def seeded_amplitudes(self, a0: float) -> tuple[float, float]:
+        """Interface amplitudes of the two modes when the interface starts displaced by ``a0``
+        and the surface flat, from rest (the surface displacements cancel at t = 0)."""
+        r = [float(self.shape(lam, self.h_lower + self.h_upper)) for lam in self.roots]
+        return a0 * r[1] / (r[1] - r[0]), -a0 * r[0] / (r[1] - r[0])
+
+    @staticmethod
+    def time_factor(lam: float, t: ArrayLike) -> FloatArray:
+        """cosh(sqrt(lam) t) for a growing mode, cos(sqrt(-lam) t) for a wave."""
+        t = np.asarray(t, dtype=float)
+        return np.cosh(np.sqrt(lam) * t) if lam > 0.0 else np.cos(np.sqrt(-lam) * t)

@@ -229,7 +229,7 @@ def stability_dir(runs_dir: str | Path, case_name: str, tier: str) -> Path:
     return Path(runs_dir) / case_name / f"{STABILITY_PREFIX}{tier}"
 
 
-def _plan(
+def grid_points(
     case: Case, grid: Mapping[str, Sequence[str]], tier: str, base_sets: Mapping[str, str]
 ) -> list[tuple[dict[str, str], dict[str, Any]]]:
     """Every grid point with its resolved parameters (bad keys or values raise CaseError)."""
@@ -269,7 +269,7 @@ def sweep_grids(
     base = dict(DEFAULT_BASE_SETS.get(case.name, {}) if base_sets is None else base_sets)
     accuracy(case.name)
     # Resolve every point before running any, so a bad key costs no simulation.
-    plans = {name: _plan(case, grid, tier, base) for name, grid in grids.items()}
+    plans = {name: grid_points(case, grid, tier, base) for name, grid in grids.items()}
     root = stability_dir(runs_dir, case.name, tier)
     tags = {
         name: [variant_tag(case, params, tier) for _, params in plan]
@@ -514,7 +514,7 @@ def summary_table(points: Sequence[StabilityPoint]) -> str:
 
 
 # Command line -----------------------------------------------------------------------------------
-def _parse_grid(items: Sequence[str]) -> dict[str, list[str]]:
+def parse_grid(items: Sequence[str]) -> dict[str, list[str]]:
     grid: dict[str, list[str]] = {}
     for item in items:
         key, sep, values = item.partition("=")
@@ -553,7 +553,7 @@ def cmd_stability(args: argparse.Namespace) -> int:
     try:
         case = get_case(args.case)
         if args.grid:
-            grid = _parse_grid(args.grid)
+            grid = parse_grid(args.grid)
             grids: Mapping[str, Mapping[str, Sequence[str]]] = {grid_name(grid): grid}
         elif case.name in DEFAULT_GRIDS:
             grids = DEFAULT_GRIDS[case.name]

@@ -19,6 +19,7 @@ from reports.figures import (
     history,
     stability,
     stratified_column,
+    trade,
 )
 from reports.figures.common import table
 from reports.store import default_history_path
@@ -42,6 +43,7 @@ SUMMARY_METRICS = (
     "front_x_m_final",
     "stop_time_s",
     "peak_speed_m_s",
+    "body_displacement_max_abs_error_m",
 )
 
 STYLE = """
@@ -114,11 +116,16 @@ def build_site(runs_dir: Path, site_dir: Path, history_path: Path | None = None)
             body.append(stability.section(case_sweeps))
     body.append("<h2>Convergence and cost</h2>")
     body.append(convergence.section(runs_dir))
+    body.append("<h2>Accuracy against cost by numerical option</h2>")
+    body.append(trade.section(runs_dir))
     body.append("<h2>History across commits</h2>")
     body.append(history.section(history_path or default_history_path()))
+    # The empty icon keeps a browser from asking the server for /favicon.ico, which a site
+    # served as it is written answers with a 404 in the reader's console.
     page = (
-        f"<!DOCTYPE html><html><head><meta charset='utf-8'><title>landslide-vv report"
-        f"</title><style>{STYLE}</style></head><body>{''.join(body)}</body></html>"
+        "<!DOCTYPE html><html><head><meta charset='utf-8'><link rel='icon' href='data:,'>"
+        f"<title>landslide-vv report</title><style>{STYLE}</style></head>"
+        f"<body>{''.join(body)}</body></html>"
     )
     site_dir.mkdir(parents=True, exist_ok=True)
     index = site_dir / "index.html"

@@ -1,8 +1,11 @@
 """Stratified column end to end at the smoke tier (dx = 0.02 m, 4 s; SPEC §5.1)."""
 
+import math
+
 import numpy as np
 import pytest
 
+from cases.analytic import TwoLayerModes
 from cases.harness import run_case
 from cases.registry import get_case
 
@@ -102,14 +105,37 @@ def test_density_ratio_1000_with_one_c0_fails_loudly_not_silently(tmp_path):
     assert "|rho - rho0| / rho0" in res["failure"] and "at particle" in res["failure"]
 
 
-def test_rayleigh_taylor_mode_grows_at_a_measured_fraction_of_theory(tmp_path):
-    # The seeded mode cos(2 pi x / W) of the inverted column grows from rest as
-    # C (cosh(s t) - 1). Measured s = 3.35 /s at dx = 0.01 m and 3.65 /s at 0.005 m against
-    # sqrt(A g k) = 5.85 /s (finite depth 5.76 /s), the same with other diffusion forms, c0 or
-    # viscosities: a 38-43 % shortfall that refinement does not remove (open finding, not a
-    # tolerance). The band [0.45, 0.8] of theory pins the measured behaviour.
+def test_rayleigh_taylor_mode_grows_at_the_linear_theory_rate(tmp_path):
+    # The seeded mode cos(2 pi x / W) of the inverted column starts the Rayleigh-Taylor pair and
+    # a surface wave (cases.analytic.TwoLayerModes); the growth rate is fitted against that exact
+    # two-mode solution sampled on the run's own particles. Measured: 5.63 /s at dx = 0.01 m and
+    # 5.67 /s at 0.005 m against 5.79 /s (two layers under a free surface) and sqrt(A g k) =
+    # 5.85 /s, i.e. 2.8 % and 2.1 % below the linear theory. The issue's bound is 20 % of
+    # sqrt(A g k); the tighter 5 % bound on the linear theory is about twice the measured gap.
     params = CASE.resolve("standard", variant="inverted", sets={"t_end": "0.4"})
     res = run_case(CASE, params, tmp_path / "rt", tier="standard", progress=False)
     m = res["metrics"]
     assert m["rt_growth_rate_theory_per_s"] == pytest.approx(5.85, abs=0.01)
-    assert 0.45 < m["rt_growth_rate_per_s"] / m["rt_growth_rate_theory_per_s"] < 0.8
+    assert m["rt_growth_rate_relerr"] < 0.2
+    assert m["rt_growth_rate_relerr_linear"] < 0.05
+    # the whole amplitude history, not only the fitted rate, follows the exact solution (7 %)
+    assert m["rt_amplitude_relerr_max"] < 0.14
+
+
+def test_two_layer_modes_reduce_to_the_classical_limits():
+    # Deep layers: the growth rate tends to sqrt(A g k); a single layer (rho_u -> 0) has only
+    # the surface wave omega^2 = g k tanh(k h) among its roots.
+    deep = TwoLayerModes(
+        k=10.0, g=9.81, rho_lower=1000.0, h_lower=5.0, rho_upper=2000.0, h_upper=5.0
+    )
+    assert deep.growth_rate == pytest.approx(math.sqrt(9.81 * 10.0 / 3.0), rel=1e-9)
+    single = TwoLayerModes(k=3.0, g=9.81, rho_lower=1000.0, h_lower=0.4, rho_upper=0.0, h_upper=0.2)
+    assert min(single.roots) == pytest.approx(-9.81 * 3.0 * math.tanh(3.0 * 0.4), rel=1e-9)
+    # the seeded amplitudes add up to the interface seed and cancel at the flat surface
+    column = TwoLayerModes(
+        k=2 * math.pi / 0.6, g=9.81, rho_lower=1000.0, h_lower=0.2, rho_upper=2000.0, h_upper=0.2
+    )
+    amps = column.seeded_amplitudes(0.01)
+    assert sum(amps) == pytest.approx(0.01, rel=1e-12)
+    surface = sum(a * column.shape(lam, 0.4) for a, lam in zip(amps, column.roots, strict=True))
+    assert abs(surface) < 1e-15

@@ -432,6 +432,13 @@ class GrilliSubmerged(GranularSlide):
     profile_times = (0.0, 0.02, 0.17, 0.32, 0.47, 0.62)
     snapshot_times = (0.02, 0.17, 0.47, 0.62)
     reference_note = "Digitised Grilli et al. (2017) slide profiles (reference_data/grilli2017)."
+    # the errors a trade study (cases.trade) records against cost
+    trade_metrics = (
+        "nrmse_range_t0.17",
+        "nrmse_range_t0.17_shift0.12",
+        "nrmse_range_t0.32",
+        "nrmse_range_t0.47",
+    )
     tiers = {
         "smoke": Tier(
             0.008,

@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import curve_fit
 
+from cases.analytic import TwoLayerModes
 from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
 from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
 from cases.metrics import probe_window_metrics, run_health_metrics
@@ -230,10 +231,10 @@ class StratifiedColumn(Case):
         """Wavenumber of the seeded interface mode cos(2 pi x / W)."""
         return 2.0 * np.pi / params["tank_width"]
 
-    def rayleigh_taylor_rates(self, params: Mapping[str, Any]) -> tuple[float, float]:
-        """Inviscid growth rates of the seeded mode: sqrt(A g k) (deep layers) and the
-        finite-depth rigid-lid value sqrt(g k (rho_u - rho_l) / (rho_l coth(k h_l) +
-        rho_u coth(k h_u)))."""
+    def rayleigh_taylor_rates(self, params: Mapping[str, Any]) -> tuple[float, float, float]:
+        """Inviscid growth rates of the seeded mode: sqrt(A g k) (deep layers), the finite-depth
+        rigid-lid value sqrt(g k (rho_u - rho_l) / (rho_l coth(k h_l) + rho_u coth(k h_u))),
+        and the column's own linear value (two layers under a free surface, TwoLayerModes)."""
         k, g = self._mode_k(params), params["gravity"]
         ru, rl = params["rho_upper"], params["rho_lower"]
         atwood = (ru - rl) / (ru + rl)
@@ -243,7 +244,17 @@ class StratifiedColumn(Case):
             max(g * k * (ru - rl), 0.0)
             / (rl * coth(k * params["depth_lower"]) + ru * coth(k * params["depth_upper"]))
         )
-        return deep, finite
+        return deep, finite, self._interface_modes(params).growth_rate
+
+    def _interface_modes(self, params: Mapping[str, Any]) -> TwoLayerModes:
+        return TwoLayerModes(
+            k=self._mode_k(params),
+            g=params["gravity"],
+            rho_lower=params["rho_lower"],
+            h_lower=params["depth_lower"],
+            rho_upper=params["rho_upper"],
+            h_upper=params["depth_upper"],
+        )
 
     def evaluate(
         self,
@@ -311,23 +322,59 @@ class StratifiedColumn(Case):
         return CaseOutput(metrics=metrics, tables=tables, reference=reference)
 
     def _rt_metrics(self, params: Mapping[str, Any], mode: ModeAmplitude) -> dict[str, float]:
-        """Growth rate of the seeded mode, fitted as A = C (cosh(s t) - 1) (growth from rest)
-        over sigma_theory t <= 1.5, where k times the amplitude stays below about 0.25."""
-        deep, finite = self.rayleigh_taylor_rates(params)
-        out = {"rt_growth_rate_theory_per_s": deep, "rt_growth_rate_finite_depth_per_s": finite}
+        """Growth rate of the seeded mode against the exact linear solution of the column.
+
+        The seeded interface starts two modes (TwoLayerModes): the Rayleigh-Taylor pair and a
+        surface wave whose t^2 start is about 12 % of the early amplitude. The observer's
+        Lagrangian amplitude of the exact solution, sampled on the run's own initial particles,
+        is sum_m a_m W_m (T_m(t) - 1) with W_m the mass- and cos^2-weighted mean of the mode
+        shape over the particles and a_m from the seeded amplitude of the lattice's own phase
+        staircase. The growth rate is the one free parameter of T_RT = cosh(s t), fitted over
+        s t <= 1.5 (k a below about 0.25, linear). A cosh-only fit with a free scale, which
+        ignores the wave, reads about 40 % low at dx = 0.01 m on the same run.
+        """
+        deep, finite, linear = self.rayleigh_taylor_rates(params)
+        out = {
+            "rt_growth_rate_theory_per_s": deep,
+            "rt_growth_rate_finite_depth_per_s": finite,
+            "rt_growth_rate_linear_theory_per_s": linear,
+        }
         t, a = np.array(mode.t), np.array(mode.a)
-        sel = (t > 0.0) & (t <= 1.5 / deep) if deep > 0 else np.zeros_like(t, bool)
+        sel = (t > 0.0) & (t <= 1.5 / linear) if linear > 0 else np.zeros_like(t, bool)
         if np.count_nonzero(sel) < 5:
             return {**out, "rt_growth_rate_per_s": math.nan}
+        modes = self._interface_modes(params)
+        pt = self.build(params).particles
+        fluid = pt.kind == 0
+        x0, y0, lower = pt.x[fluid], pt.y[fluid], pt.phase[fluid] == 0
+        weight = pt.mass[fluid] * np.cos(mode.k * x0) ** 2
+        # interface height per lattice column from its count of lower-phase particles
+        dx = params["dx"]
+        cols, inverse = np.unique(np.floor(x0 / dx).astype(int), return_inverse=True)
+        height = np.bincount(inverse, weights=lower.astype(float)) * dx
+        xc = (cols + 0.5) * dx
+        a0 = float(np.sum((height - height.mean()) * np.cos(mode.k * xc)))
+        a0 /= float(np.sum(np.cos(mode.k * xc) ** 2))
+        (lam_rt, lam_wave), amps = modes.roots, modes.seeded_amplitudes(a0)
+        w_rt, w_wave = (
+            float(np.sum(weight * modes.shape(lam, y0)) / np.sum(weight))
+            for lam in (lam_rt, lam_wave)
+        )
+        wave = amps[1] * w_wave * (modes.time_factor(lam_wave, t) - 1.0)
+
+        def model(tt: np.ndarray, s: float) -> np.ndarray:
+            return amps[0] * w_rt * (np.cosh(s * tt) - 1.0) + wave[sel]
+
         try:
-            (c, rate), _ = curve_fit(
-                lambda tt, c, s: c * (np.cosh(s * tt) - 1.0),
-                t[sel],
-                a[sel],
-                p0=(params["interface_perturbation"], deep),
-            )
+            (rate,), _ = curve_fit(model, t[sel], a[sel], p0=(linear,))
         except RuntimeError:
             rate = math.nan
+        exact = amps[0] * w_rt * (modes.time_factor(lam_rt, t) - 1.0) + wave
+        out["rt_seeded_amplitude_m"] = a0
         out["rt_growth_rate_per_s"] = float(abs(rate))
         out["rt_growth_rate_relerr"] = float(abs(abs(rate) / deep - 1.0))
+        out["rt_growth_rate_relerr_linear"] = float(abs(abs(rate) / linear - 1.0))
+        out["rt_amplitude_relerr_max"] = float(
+            np.max(np.abs(a[sel] - exact[sel])) / np.max(np.abs(exact[sel]))
+        )
         return out
