@@ -1,0 +1,279 @@
+"""Accuracy against cost: one case over a grid of numerical options and resolutions.
+
+``landslide-vv trade CASE --dx D1 D2 --grid eta_max=1e2,1e3,1e4 --grid
+viscous_integrator=explicit,rkl2`` runs every point through the harness (cached by input hash,
+in the same folders as ``landslide-vv run``), then records for each point its cost (wall time,
+wall time per simulated second, particle-steps, the time-step limiter that dominated) and its
+error: the case's own error metrics against data, and, where the case writes slide profiles, the
+profile error against a reference point of the same study (the finest dx with the reference
+options), which is the only error a case without data has. The study is written atomically to
+``trade.json`` in ``<runs>/<case>/trade-<tier>/<name>/`` for the report.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import math
+import sys
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from cases.case import Case, CaseError
+from cases.harness import DEFAULT_RUNS, run_case, variant_tag, write_json_atomic
+from cases.metrics import nrmse_range
+from cases.registry import get_case
+from cases.stability import grid_points, parse_grid
+
+# Default studies (SPEC §4.2, §5.6; issue "Speed"): the viscosity cap and the viscous integrator
+# at two resolutions, in the tank cut at 1.2 m and to 0.32 s so that the explicit points at
+# 4 mm stay affordable (the slide and its near wave are unaffected by the end wall by then:
+# the wave reaches it at about 0.5 s). The reference is the finest explicit run at the largest
+# cap, the closest to the uncapped rheology with the reference integrator.
+DEFAULT_TRADES: dict[str, dict[str, Any]] = {
+    "grilli-submerged": {
+        "tier": "standard",
+        "dx": (0.008, 0.004),
+        "grid": {
+            "eta_max": ["100.0", "1000.0", "10000.0"],
+            "viscous_integrator": ["rkl2", "explicit"],
+        },
+        "sets": {"x_end": "1.2", "t_end": "0.32"},
+        "reference": {"viscous_integrator": "explicit", "eta_max": "1000.0"},
+    },
+    "viroulet-subaerial": {
+        "tier": "standard",
+        "dx": (0.008, 0.004),
+        "grid": {
+            "eta_max": ["100.0", "1000.0", "10000.0"],
+            "viscous_integrator": ["rkl2", "explicit"],
+        },
+        "sets": {"t_end": "0.3"},
+        "reference": {"viscous_integrator": "explicit", "eta_max": "1000.0"},
+    },
+}
+
+
+def profile_difference(
+    run: pd.DataFrame, ref: pd.DataFrame, *, slide_eps_m: float = 1e-6
+) -> dict[str, float]:
+    """NRMSE (range-normalised) of the slide surface of ``run`` against ``ref`` at each time
+    both recorded (``profiles.csv`` tables: ``x_m``, ``bed_m``, ``y_t<T>_m``).
+
+    Compared on the reference's x samples (the run's profile linearly interpolated) where either
+    surface stands above the bed, so the bare bed far from the slide does not dilute the error.
+    Named ``profile_nrmse_vs_ref_t<T>``.
+    """
+    x_ref = ref["x_m"].to_numpy()
+    bed = ref["bed_m"].to_numpy()
+    x_run = run["x_m"].to_numpy()
+    out: dict[str, float] = {}
+    for col in ref.columns:
+        if not (col.startswith("y_t") and col in run.columns):
+            continue
+        y_ref = ref[col].to_numpy()
+        y_run = np.interp(x_ref, x_run, run[col].to_numpy())
+        slide = (y_ref - bed > slide_eps_m) | (y_run - bed > slide_eps_m)
+        if np.count_nonzero(slide) < 2 or np.ptp(y_ref[slide]) == 0.0:
+            continue
+        out[f"profile_nrmse_vs_ref_{col[2:-2]}"] = nrmse_range(y_run[slide], y_ref[slide])
+    return out
+
+
+def _matches(point: Mapping[str, str], reference: Mapping[str, str]) -> bool:
+    return all(point.get(k) == v for k, v in reference.items())
+
+
+def trade_study(
+    case: Case,
+    grid: Mapping[str, Sequence[str]],
+    dxs: Sequence[float],
+    *,
+    tier: str,
+    sets: Mapping[str, str] | None = None,
+    reference: Mapping[str, str] | None = None,
+    runs_dir: str | Path = DEFAULT_RUNS,
+    name: str = "default",
+    force: bool = False,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Run every (dx, grid point) and return (and write) the study.
+
+    ``reference`` selects, at the smallest dx, the point every profile is compared with (keys
+    of ``grid`` with one value each); ``None`` means no profile comparison.
+    """
+    if not dxs:
+        raise CaseError("a trade study needs at least one --dx")
+    if any(not (d > 0.0 and math.isfinite(d)) for d in dxs):
+        raise CaseError(f"every dx must be a positive length in metres, got {list(dxs)}")
+    base = {k: str(v) for k, v in (sets or {}).items()}
+    combos = [c for c, _ in grid_points(case, grid, tier, base)]
+    if reference and not any(_matches(c, reference) for c in combos):
+        raise CaseError(f"reference {dict(reference)} is not a point of the grid {dict(grid)}")
+    # resolve every point before running any, so a bad key costs no simulation
+    plan = [
+        (dx, combo, case.resolve(tier, dx=dx, sets={**base, **combo}))
+        for dx, combo in itertools.product(sorted(dxs, reverse=True), combos)
+    ]
+    runs_dir = Path(runs_dir)
+    points = []
+    for k, (dx, combo, params) in enumerate(plan, 1):
+        out = runs_dir / case.name / tier / variant_tag(case, params, tier)
+        if progress:
+            print(f"[trade {k}/{len(plan)}] dx={dx:g} {combo}", file=sys.stderr, flush=True)
+        result = run_case(case, params, out, tier=tier, force=force, progress=progress)
+        t_reached = float(result.get("t_reached") or 0.0)
+        limiters = result.get("dt_limiters") or {}
+        points.append(
+            {
+                "dx": dx,
+                "params": combo,
+                "run_dir": str(out),
+                "status": result["status"],
+                "n_particles": result["n_particles"],
+                "n_steps": result["n_steps"],
+                "t_end": result["t_end"],
+                "t_reached": t_reached,
+                "wall_s": result["wall_s"],
+                "wall_s_per_simulated_s": result["wall_s"] / t_reached if t_reached else math.nan,
+                "particle_steps": result["particle_steps"],
+                "dominant_limiter": max(limiters, key=limiters.get) if limiters else "",
+                "metrics": {
+                    m: result["metrics"].get(m) for m in getattr(case, "trade_metrics", ())
+                },
+                "solver_fingerprint": result.get("solver_fingerprint", ""),
+                "git_commit": result.get("git_commit", ""),
+            }
+        )
+    ref_point = None
+    if reference:
+        finest = min(dxs)
+        ref_point = next(
+            p for p in points if p["dx"] == finest and _matches(p["params"], reference)
+        )
+        ref_profiles = Path(ref_point["run_dir"]) / "profiles.csv"
+        if ref_point["status"] == "ok" and ref_profiles.exists():
+            ref_frame = pd.read_csv(ref_profiles)
+            for p in points:
+                path = Path(p["run_dir"]) / "profiles.csv"
+                if p is not ref_point and path.exists():
+                    p["metrics"].update(profile_difference(pd.read_csv(path), ref_frame))
+    study = {
+        "case": case.name,
+        "tier": tier,
+        "name": name,
+        "grid": {k: list(v) for k, v in grid.items()},
+        "dx": sorted(dxs, reverse=True),
+        "sets": base,
+        "reference": {"dx": min(dxs), **reference} if reference else None,
+        "reference_run_dir": ref_point["run_dir"] if ref_point else None,
+        "points": points,
+    }
+    write_json_atomic(trade_dir(runs_dir, case.name, tier, name) / "trade.json", study)
+    return study
+
+
+def trade_dir(runs_dir: str | Path, case_name: str, tier: str, name: str = "default") -> Path:
+    return Path(runs_dir) / case_name / f"trade-{tier}" / name
+
+
+def load_studies(runs_dir: str | Path) -> list[dict[str, Any]]:
+    """Every ``trade.json`` below ``runs_dir``."""
+    return [json.loads(p.read_text()) for p in sorted(Path(runs_dir).rglob("trade.json"))]
+
+
+def format_study(study: Mapping[str, Any]) -> str:
+    """Terminal table: one row per point, cost and errors."""
+    names = sorted({m for p in study["points"] for m in p["metrics"]})
+    lines = [f"{study['case']} [{study['tier']}] trade study {study['name']!r}"]
+    head = f"{'dx':>7} {'point':40s} {'status':9s} {'wall s':>8} {'s/sim s':>8}"
+    lines.append(head + "".join(f" {m[-22:]:>22s}" for m in names))
+    for p in study["points"]:
+        label = ", ".join(f"{k}={v}" for k, v in p["params"].items())
+        errs = "".join(
+            f" {p['metrics'][m]:22.4g}"
+            if isinstance(p["metrics"].get(m), int | float)
+            else f" {'-':>22s}"
+            for m in names
+        )
+        lines.append(
+            f"{p['dx']:7.4g} {label[:40]:40s} {p['status']:9s} {p['wall_s']:8.1f} "
+            f"{p['wall_s_per_simulated_s']:8.1f}{errs}"
+        )
+    return "\n".join(lines)
+
+
+# Command line -----------------------------------------------------------------------------------
+def add_trade_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Register ``trade`` on the ``landslide-vv`` sub-command parsers."""
+    p = subparsers.add_parser(
+        "trade",
+        help="accuracy against cost over a grid of numerical options and resolutions",
+        description=__doc__.split("\n\n")[0],
+    )
+    p.add_argument("case")
+    p.add_argument("--dx", type=float, nargs="+", help="resolutions (default: the case's study)")
+    p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...")
+    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument(
+        "--reference",
+        action="append",
+        default=None,
+        metavar="KEY=VALUE",
+        help="options of the reference point at the finest dx (profile error against it)",
+    )
+    p.add_argument("--tier")
+    p.add_argument("--name", default="default")
+    p.add_argument("--runs", default=str(DEFAULT_RUNS))
+    p.add_argument("--force", action="store_true", help="recompute even if inputs match")
+    p.add_argument("--quiet", action="store_true")
+    return p
+
+
+def _pairs(items: Sequence[str], flag: str) -> dict[str, str]:
+    out = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise CaseError(f"{flag} expects KEY=VALUE, got {item!r}")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def cmd_trade(args: argparse.Namespace) -> int:
+    """Run the study and print its table: 0, or 2 for bad input."""
+    try:
+        case = get_case(args.case)
+        default = DEFAULT_TRADES.get(case.name, {})
+        grid = parse_grid(args.grid) if args.grid else default.get("grid")
+        dxs = args.dx or default.get("dx")
+        if not grid or not dxs:
+            raise CaseError(f"case {case.name!r} has no default trade study; give --grid and --dx")
+        sets = {**(default.get("sets", {}) if not args.grid else {}), **_pairs(args.set, "--set")}
+        reference = (
+            _pairs(args.reference, "--reference")
+            if args.reference is not None
+            else (default.get("reference") if not args.grid else None)
+        )
+        study = trade_study(
+            case,
+            grid,
+            dxs,
+            tier=args.tier or default.get("tier", "standard"),
+            sets=sets,
+            reference=reference,
+            runs_dir=args.runs,
+            name=args.name,
+            force=args.force,
+            progress=not args.quiet,
+        )
+    except CaseError as err:
+        print(f"landslide-vv: error: {err}", file=sys.stderr)
+        return 2
+    print(format_study(study))
+    return 0

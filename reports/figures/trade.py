@@ -1,0 +1,114 @@
+"""Trade studies: error against wall time per numerical option and resolution (cases.trade)."""
+
+from __future__ import annotations
+
+import html
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+
+from cases.trade import load_studies
+from reports.figures.common import number, svg, table
+
+_MARKERS = {"explicit": "o", "rkl2": "s"}
+
+
+def _panels(study: dict[str, Any]) -> list[str]:
+    """The error metrics drawn: the case's first data error and the profile error against the
+    reference run at its latest common time."""
+    names = {m for p in study["points"] for m, v in p["metrics"].items() if v is not None}
+    data = [m for m in names if not m.startswith("profile_nrmse_vs_ref_")]
+    vs_ref = sorted(
+        (m for m in names if m.startswith("profile_nrmse_vs_ref_")),
+        key=lambda m: float(m.rsplit("_t", 1)[1]),
+    )
+    return sorted(data)[:1] + vs_ref[-1:]
+
+
+def _figure(study: dict[str, Any]) -> str:
+    panels = _panels(study)
+    fig, grid = plt.subplots(1, len(panels), figsize=(5.0 * len(panels), 3.8), squeeze=False)
+    axes = list(grid[0])
+    caps = sorted({p["params"].get("eta_max", "") for p in study["points"]}, key=number)
+    dxs = sorted({p["dx"] for p in study["points"]})
+    for ax, metric in zip(axes, panels, strict=False):
+        for p in study["points"]:
+            err = number(p["metrics"].get(metric))
+            if p["status"] != "ok" or err != err:
+                continue
+            colour = f"C{caps.index(p['params'].get('eta_max', ''))}"
+            filled = p["dx"] == dxs[0]
+            ax.loglog(
+                p["wall_s"],
+                err,
+                _MARKERS.get(p["params"].get("viscous_integrator", ""), "^"),
+                color=colour,
+                markerfacecolor=colour if filled else "none",
+                markersize=8,
+            )
+        ax.set_xlabel("wall time [s]")
+        ax.set_ylabel(metric, fontsize=8)
+        ax.grid(True, which="both", alpha=0.3)
+    handles = [
+        plt.Line2D([], [], color=f"C{k}", marker="o", ls="", label=f"eta_max = {c}")
+        for k, c in enumerate(caps)
+    ]
+    handles += [
+        plt.Line2D([], [], color="k", marker=m, ls="", markerfacecolor="none", label=name)
+        for name, m in _MARKERS.items()
+    ]
+    handles += [
+        plt.Line2D([], [], color="k", marker="o", ls="", label=f"dx = {dxs[0]:g} m (filled)"),
+    ]
+    axes[-1].legend(handles=handles, fontsize=7, loc="best")
+    fig.suptitle(
+        f"{study['case']} [{study['tier']}]: error against cost "
+        f"({', '.join(f'{k}={v}' for k, v in study['sets'].items())})",
+        fontsize=9,
+    )
+    return svg(fig)
+
+
+def section(runs_dir: Path) -> str:
+    """All trade studies: a figure and a table of cost and errors per point."""
+    studies = load_studies(runs_dir)
+    if not studies:
+        return "<p><em>No trade study recorded yet (landslide-vv trade CASE).</em></p>"
+    parts = []
+    for st in studies:
+        parts.append(
+            f"<h3>{html.escape(st['case'])} [{html.escape(st['tier'])}] "
+            f"{html.escape(st['name'])}</h3>"
+        )
+        ref = st.get("reference")
+        parts.append(
+            "<p>Reference for the profile error: "
+            + (
+                html.escape(", ".join(f"{k}={v}" for k, v in ref.items()))
+                if ref
+                else "none (no profile comparison)"
+            )
+            + ". Open markers: the coarser dx.</p>"
+        )
+        if _panels(st):
+            parts.append(_figure(st))
+        rows = []
+        for p in st["points"]:
+            rows.append(
+                {
+                    "dx": p["dx"],
+                    **p["params"],
+                    "status": p["status"],
+                    "particles": p["n_particles"],
+                    "steps": p["n_steps"],
+                    "limiter": p["dominant_limiter"],
+                    "t reached": p["t_reached"],
+                    "wall s": p["wall_s"],
+                    "wall s / sim s": p["wall_s_per_simulated_s"],
+                    **{k: number(v) for k, v in sorted(p["metrics"].items())},
+                    "commit": p["git_commit"][:12],
+                }
+            )
+        parts.append(table(rows, columns=list(dict.fromkeys(k for r in rows for k in r))))
+    return "".join(parts)
