@@ -43,27 +43,79 @@ Top level
 ``[walls.<name>]``, ``[beds.<name>]``
 -------------------------------------
 ``vertices`` (polyline of >= 2 points, m, required)  a ghost-particle wall, walked with the fluid
-    on the left (``solver.geometry.Wall``). Beds (the ground a slide runs on) are walls as well;
-    they are kept apart for the granular friction boundary to come.
+    on the left (``solver.geometry.Wall``). Beds (the ground a slide runs on) are walls as well,
+    named apart for the reader: the friction boundary (``physics.friction_mu_w``) and the
+    contact of planar bodies act on walls and beds alike.
 
 ``[phases.<name>]`` (at least one; each must be used by a region)
 -----------------------------------------------------------------
-``model`` (str, required)   ``"newtonian"``; other models (granular mu(I), rigid bodies) are
-    rejected as not supported yet
-``rho0`` (kg/m^3 > 0, required), ``eta`` (Pa s >= 0, required)
+``model`` (str, required)   ``"newtonian"``, ``"granular"`` or ``"rigid"``; the other keys
+    depend on it.
+
+``model = "newtonian"``: a fluid (``solver.config.Phase``).
+    ``rho0`` (kg/m^3 > 0, required), ``eta`` (Pa s >= 0, required)
+
+``model = "granular"``: a mu(I) phase (``solver.config.Granular``, SPEC §1.8, §1.12). Its
+    particles are fluid particles whose viscosity the rheology sets every stage; they start
+    with ``eta_max``. Defaults are those of ``Granular`` (glass beads).
+    ``rho0`` (kg/m^3 > 0, required)     bulk density of grains and pores (the EOS reference)
+    ``d_s`` (m > 0, required)           grain diameter
+    ``rho_grain`` (kg/m^3 > 0, required) density of the grain material
+    ``regime`` (default ``"dry"``)      ``"dry"``, ``"submerged"`` or ``"wetting"`` (dry until
+        it touches water, SPEC §1.9b); the last two need ``physics.water_phase``
+    ``mu1`` (>= 0, default tan 20.9 deg), ``mu2`` (>= mu1, default tan 32.76 deg)  friction
+        coefficients of the mu(I) law
+    ``i0`` (> 0, default 0.279), ``c_d`` (> 0, default 0.4)
+    ``m_s`` (s > 0, default 100)        Papanastasiou exponent
+    ``eta_max`` (Pa s > 0, default 1e3), ``eta_min`` (Pa s, 0 < eta_min <= eta_max, default
+        1e-3)  the clip of the viscosity
+
+``model = "rigid"``: every region of the phase is one rigid body (``solver.rigid``, SPEC §3)
+    of uniform density, coupled to the fluid at every RK4 stage (``solver.rigid_coupling``).
+    ``density`` (kg/m^3 > 0, required)  the body mass is density x polygon area (per m width)
+    ``motion`` (str, required)  ``"slide"``: 1-DOF Coulomb sliding along ``direction``
+        (``solver.rigid.ConstrainedSlide``), its normal the perpendicular of ``direction`` that
+        points against gravity; ``"planar"``: free 3-DOF motion with frictional, plastic
+        contact on every wall and bed (``solver.rigid.PlanarContact``, boundary samples dx/2
+        apart)
+    ``mu`` (>= 0, default 0)            Coulomb friction coefficient of the guide or contact
+    ``direction`` (``[x, y]``, non-zero; required with ``"slide"``)  the downslope direction
+    ``stop_travel`` (m > 0, default none)  a slide stops for good after this travel along
+        ``direction`` (its exact stop time is an event of the run)
 
 ``[regions.<name>]`` (at least one)
 -----------------------------------
 ``phase`` (str, required)       one of the ``[phases]``
-``polygon`` (>= 3 points, m, required), inside the domain. It is filled with the lattice of
-    ``solver.geometry.lattice_points``: points ``((i + 1/2) dx, (j + 1/2) dx)`` inside the
-    polygon and at least dx/2 from every wall. Regions must not overlap.
-``initial_state`` (str, default ``"rest"``)  ``"rest"``: p = 0, rho = rho0, u = 0.
-    ``"hydrostatic"``: the exact weakly-compressible hydrostatic state of all the fluid in
-    ``domain.tank`` (``cases.hydrostatic.TankHydrostatics``, the particle set's mass, one layer
-    per phase, stacked by the area-weighted height of their regions along -g): the particles of
-    this region move along g to their levels in that state (``move_to_levels``) and take the
-    density of its pressure; masses stay rho0 dx^2. Regions must then lie inside the tank.
+``polygon`` (>= 3 points, m, required), inside the domain. A region of a Newtonian or granular
+    phase is filled with the lattice of ``solver.geometry.lattice_points``: points
+    ``((i + 1/2) dx, (j + 1/2) dx)`` inside the polygon and at least dx/2 from every wall.
+    These regions must not overlap each other. A region of a rigid phase is a body: its R
+    particles are the lattice points strictly inside the polygon (either orientation), and the
+    points of the other regions inside a body or closer than dx/2 to its particles are left
+    out (``solver.rigid_coupling.uncovered``), so a fluid region may hold a body. Bodies must
+    not overlap each other; a body starts at rest.
+``initial_state`` (str, default ``"rest"``; not for a body)  ``"rest"``: p = 0, rho = rho0,
+    u = 0. ``"hydrostatic"``: the exact weakly-compressible hydrostatic state of all the fluid
+    in ``domain.tank`` (``cases.hydrostatic.TankHydrostatics``, the particle set's mass, one
+    layer per phase, stacked by the area-weighted height of their regions along -g): the
+    particles of this region move along g to their levels in that state (``move_to_levels``)
+    and take the density of its pressure; masses stay rho0 dx^2. Regions must then lie inside
+    the tank. The pore water of submerged and wetting grains starts at the rho0 of
+    ``physics.water_phase``; that of submerged grains in the hydrostatic start is hydrostatic
+    below that state's surface (``solver.pore_pressure.hydrostatic_pore_density``). The
+    hydrostatic state knows no bodies: a case with bodies cannot use it.
+
+``[physics]`` (optional; defaults those of ``solver.config.Physics``)
+---------------------------------------------------------------------
+``les`` (bool, default false), ``les_cs`` (>= 0, default 0.12)  delta-LES eddy viscosity
+``shifting`` (``"off"`` (default), ``"one_step"``, ``"two_step"``)  particle shifting (§1.11)
+``pore_pressure`` (``"A"`` (default), ``"B"``, ``"C"``)  pore-pressure option (SPEC §1.9b)
+``water_phase`` (a Newtonian phase, default none)  the ambient water of submerged and wetting
+    grains; ``still_water_level`` (top level), when given, is then the level below which a
+    wetting grain always counts as wet
+``friction_mu_w`` (>= 0, default none: off)  friction boundary of granular particles on the
+    walls and beds (SPEC §2.5), with ``friction_d`` (in [0, 1], default 0.5)
+``wetting_water_fraction`` (in [0, 1], default 0.05)  water kernel fraction that wets a grain
 
 ``[numerics]`` (required)
 -------------------------
@@ -79,17 +131,26 @@ Top level
 
 ``[outputs]``
 -------------
-``dt`` (s > 0, default 0.01)    sample interval of the probes and gauges
+``dt`` (s > 0, default 0.01)    sample interval of the probes, gauges and body series
 ``snapshot_times`` (array of s, default ``[]``)  particle snapshots (``snapshots.csv``); the
     final time is always taken too (``particles_final.csv``)
 ``gauge_band`` (m > 0, default ``still_water_level``)  a gauge searches its surface within
     ``still_water_level +- (gauge_band + 4 dx)`` (a kernel support more), every dx/20
-``gauge_phases`` (array of phase names, default all)  the particles a gauge's kernel sum counts
+``gauge_phases`` (array of Newtonian or granular phase names, default all)  the particles a
+    gauge's kernel sum counts
 ``[outputs.pressure_probes]``  ``<name> = [x, y]`` (m, inside the domain): Shepard-interpolated
     pressure (``cases.probes.PressureProbes``), column ``p_<name>_pa`` of ``probes.csv``
 ``[outputs.wave_gauges]``      ``<name> = x`` (m, inside the domain): free-surface elevation
     above the still level (``cases.probes.WaveGauges``), column ``eta_<name>_m`` of
     ``gauges.csv``
+``[outputs.body_series.<name>]``  the kinematics of one body at the sample times (the state at
+    the start of the step that begins there, from ``RunSummary.bodies``): ``body`` (a rigid
+    region, required) and ``quantity`` (required): ``"x"``, ``"y"`` (centroid, m), ``"angle"``
+    (rad, counter-clockwise from the start), ``"u"``, ``"v"`` (centroid velocity, m/s),
+    ``"omega"`` (rad/s), ``"displacement"`` (distance of the centroid from its start, m),
+    ``"speed"`` (m/s); column ``<quantity>_<name>_<unit>`` of ``body_series.csv`` (units
+    ``m``, ``rad``, ``m_s``, ``rad_s``). With bodies, ``body_history.csv`` holds every step
+    of every body (``solver.rigid_coupling.RigidCoupler.rows``, with ``t`` and ``name``).
 
 ``[references.<name>]`` (``"hydrostatic"`` is reserved)
 -------------------------------------------------------
@@ -101,11 +162,13 @@ x_offset``), ``x_units``, ``y_units``, ``provenance`` (str, default ""). Times m
 
 ``[[metrics]]``
 ---------------
-``series`` (str, required)      a pressure probe or a wave gauge
+``series`` (str, required)      a pressure probe, a wave gauge or a body series
 ``reference`` (str, required)   a ``[references.<name>]`` table, or ``"hydrostatic"``
-``kind`` (str, required)        with a reference file: ``"rmse"`` (Pa or m), ``"nrmse_range"``,
-    ``"nrmse_max"`` (``cases.metrics``), over the reference's own time range, the model series
-    linearly interpolated at the reference times. With ``"hydrostatic"`` (pressure probes
+``kind`` (str, required)        with a reference file: ``"rmse"`` (in the series' unit),
+    ``"nrmse_range"``, ``"nrmse_max"``, ``"max_abs_error"`` (the L-infinity norm of
+    ``cases.metrics.error_norms``), over the reference's own time range, the model series
+    linearly interpolated at the reference times (exact at the sample times, so a reference
+    tabulated there is compared sample by sample). With ``"hydrostatic"`` (pressure probes
     only): ``"relerr_mean"``, ``"relerr_max"`` of |p - p_exact| / |p_exact| over
     ``[t_start, t_end]`` (``cases.metrics.relative_error_stats``), ``p_exact`` the exact state
     of ``domain.tank`` (as for the hydrostatic start) sampled with the probe's own weights.
@@ -123,9 +186,22 @@ variants and the validation matrix can change it: ``dx``, ``t_end`` (from the ti
 ``cfl``, ``eos_gamma``, ``delta``, ``density_diffusion``, ``viscous_wall``,
 ``max_density_deviation``, ``on_wall_penetration``, ``gravity`` (magnitude), ``gravity_tilt_deg``,
 ``still_water_level`` (when given), ``output_dt``, ``snapshot_times`` (comma-separated on the
-command line), ``gauge_band`` (with gauges), ``rho0_<phase>``, ``eta_<phase>``,
-``initial_state_<region>``. ``input_files_sha256`` (the TOML file and its reference files) is set
-by the loader so that a changed file is never mistaken for an up-to-date run.
+command line), ``gauge_band`` (with gauges), ``les``, ``les_cs``, ``shifting``,
+``pore_pressure``, ``friction_mu_w`` (when given), ``friction_d``, ``wetting_water_fraction``;
+per Newtonian phase ``rho0_<phase>``, ``eta_<phase>``; per granular phase ``rho0_<phase>`` and
+``<key>_<phase>`` for each mu(I) key above (``d_s_<phase>``, ``regime_<phase>``, ...); per
+rigid phase ``density_<phase>``, ``motion_<phase>``, ``mu_<phase>``, ``stop_travel_<phase>``
+(when given); ``initial_state_<region>`` per non-rigid region. Two keys that would make the
+same parameter (phase names that run into each other) are an error. ``input_files_sha256``
+(the TOML file and its reference files) is set by the loader so that a changed file is never
+mistaken for an up-to-date run.
+
+Tables and metrics
+------------------
+Besides the declared metrics every run reports ``n_wall_penetrations`` and ``n_deactivated``,
+and, when it has fluid or granular particles, ``mass_rel_change``, ``max_density_deviation``
+and ``min_wall_distance_dx``. Tables: ``probes``, ``gauges``, ``particles_final``,
+``snapshots``, ``diagnostics``, and with bodies ``body_history`` and ``body_series``.
 """
 
 from __future__ import annotations
@@ -135,7 +211,7 @@ import math
 import re
 import tomllib
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, field, fields
 from pathlib import Path
 from typing import Any
 
@@ -144,29 +220,70 @@ import pandas as pd
 
 from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
 from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
-from cases.metrics import nrmse_max, nrmse_range, relative_error_stats, rmse
+from cases.metrics import error_norms, nrmse_max, nrmse_range, relative_error_stats, rmse
 from cases.probes import PressureProbes, Snapshots, WaveGauges
 from cases.references import ReferenceCurve, ReferenceDataError, load_reference_csv
 from solver.config import (
     DIFFUSION_FORMS,
+    GRANULAR_REGIMES,
+    PORE_PRESSURE_OPTIONS,
+    SHIFTING_MODES,
     VISCOUS_WALLS,
     WALL_PENETRATION_POLICIES,
     ConfigError,
+    Granular,
     Numerics,
     Phase,
     Physics,
 )
 from solver.geometry import Wall, build_ghosts, lattice_points
-from solver.particles import KIND_FLUID, make_particles
+from solver.particles import KIND_FLUID
+from solver.pore_pressure import hydrostatic_pore_density
+from solver.rigid import ConstrainedSlide, PlanarContact, RigidBodySpec, body_particles
+from solver.rigid_coupling import make_particles_with_bodies, uncovered
 from solver.simulation import Observer, RunSummary, Scene
 
 HYDROSTATIC = "hydrostatic"
 INITIAL_STATES = ("rest", HYDROSTATIC)
-SUPPORTED_MODELS = ("newtonian",)
+NEWTONIAN, GRANULAR, RIGID = "newtonian", "granular", "rigid"
+MODELS = (NEWTONIAN, GRANULAR, RIGID)
+# The mu(I) keys of a granular phase: TOML key -> (solver.config.Granular field, unit, whether
+# the value must be > 0). d_s and rho_grain have no default; the others take Granular's.
+GRANULAR_KEYS: dict[str, tuple[str, str, bool]] = {
+    "d_s": ("d_s_m", "m", True),
+    "rho_grain": ("rho_grain_kg_m3", "kg/m^3", True),
+    "mu1": ("mu1", "-", False),
+    "mu2": ("mu2", "-", False),
+    "i0": ("i0", "-", True),
+    "c_d": ("c_d", "-", True),
+    "m_s": ("m_s", "s", True),
+    "eta_max": ("eta_max_pa_s", "Pa s", True),
+    "eta_min": ("eta_min_pa_s", "Pa s", True),
+}
+GRANULAR_REQUIRED = ("d_s", "rho_grain")
+# Regimes whose pore pressure refers to the ambient water (Physics.water_phase).
+WET_REGIMES = ("submerged", "wetting")
+SLIDE, PLANAR = "slide", "planar"
+MOTIONS = (SLIDE, PLANAR)
+# PlanarContact samples the body boundary this many dx apart (as the Heinrich wedge).
+CONTACT_SPACING_DX = 0.5
+# Body series: quantity -> (unit in the column name, values from the body's history rows and
+# its initial centroid).
+BODY_QUANTITIES: dict[str, tuple[str, Callable[[pd.DataFrame, np.ndarray], np.ndarray]]] = {
+    "x": ("m", lambda h, c: h["x_m"].to_numpy()),
+    "y": ("m", lambda h, c: h["y_m"].to_numpy()),
+    "angle": ("rad", lambda h, c: h["angle_rad"].to_numpy()),
+    "u": ("m_s", lambda h, c: h["u_m_s"].to_numpy()),
+    "v": ("m_s", lambda h, c: h["v_m_s"].to_numpy()),
+    "omega": ("rad_s", lambda h, c: h["omega_rad_s"].to_numpy()),
+    "displacement": ("m", lambda h, c: np.hypot(h["x_m"] - c[0], h["y_m"] - c[1]).to_numpy()),
+    "speed": ("m_s", lambda h, c: np.hypot(h["u_m_s"], h["v_m_s"]).to_numpy()),
+}
 CSV_METRICS: dict[str, Callable[[np.ndarray, np.ndarray], float]] = {
     "rmse": rmse,
     "nrmse_range": nrmse_range,
     "nrmse_max": nrmse_max,
+    "max_abs_error": lambda model, ref: error_norms(model, ref).linf,
 }
 HYDROSTATIC_METRICS = ("relerr_mean", "relerr_max")
 # The solver's box reaches past the domain by the 4 ghost layers plus a margin, as in the
@@ -219,6 +336,8 @@ class _Table:
             raise CaseFileError(f"{source}: {where} must be a table, got {_describe(data)}")
         self.source, self.where, self.data = source, where, data
         self.used: set[str] = set()
+        # keys asked after without being read (optional ones absent here), for the message
+        self.known: set[str] = set()
 
     def key(self, name: str) -> str:
         return f"{self.where}.{name}" if self.where else name
@@ -229,6 +348,7 @@ class _Table:
         )
 
     def has(self, name: str) -> bool:
+        self.known.add(name)
         return name in self.data
 
     def raw(self, name: str, expected: str, default: Any = _REQUIRED) -> Any:
@@ -242,13 +362,36 @@ class _Table:
         return default
 
     def number(
-        self, name: str, unit: str, default: Any = _REQUIRED, *, positive: bool = False
+        self,
+        name: str,
+        unit: str,
+        default: Any = _REQUIRED,
+        *,
+        positive: bool = False,
+        minimum: float | None = None,
+        maximum: float | None = None,
     ) -> float:
-        expected = f"a finite number{' > 0' if positive else ''} ({unit})"
+        """A finite number, > 0 with ``positive``, within ``[minimum, maximum]`` when given."""
+        bound = " > 0" if positive else ""
+        if minimum is not None and maximum is not None:
+            bound = f" in [{minimum:g}, {maximum:g}]"
+        elif minimum is not None:
+            bound = f" >= {minimum:g}"
+        expected = f"a finite number{bound} ({unit})"
         value = self.raw(name, expected, default)
-        if not (_is_number(value) and math.isfinite(value)) or (positive and value <= 0.0):
+        if not (_is_number(value) and math.isfinite(value)) or (
+            (positive and value <= 0.0)
+            or (minimum is not None and value < minimum)
+            or (maximum is not None and value > maximum)
+        ):
             raise self.error(name, expected, value)
         return float(value)
+
+    def flag(self, name: str, default: Any = _REQUIRED) -> bool:
+        value = self.raw(name, "a boolean (true or false)", default)
+        if not isinstance(value, bool):
+            raise self.error(name, "a boolean (true or false)", value)
+        return value
 
     def text(self, name: str, default: Any = _REQUIRED, choices: Any = None) -> str:
         expected = "a string" if choices is None else f"one of {sorted(choices)}"
@@ -330,7 +473,7 @@ class _Table:
         if unknown:
             raise CaseFileError(
                 f"{self.source}: unknown key {self.key(unknown[0])!r}; expected one of: "
-                f"{', '.join(sorted(self.used)) or '(no keys)'}"
+                f"{', '.join(sorted(self.used | self.known)) or '(no keys)'}"
             )
 
 
@@ -341,6 +484,36 @@ class RegionSpec:
     name: str
     phase: int
     polygon: np.ndarray
+
+
+@dataclass(frozen=True)
+class RigidPhase:
+    """What a rigid phase fixes beyond its flat parameters: the slide direction, if given."""
+
+    name: str
+    direction: tuple[float, float] | None
+
+
+@dataclass(frozen=True)
+class BodyRegion:
+    """A region of a rigid phase: one body, its polygon counter-clockwise."""
+
+    name: str
+    phase: str
+    polygon: np.ndarray
+
+
+@dataclass(frozen=True)
+class BodySeries:
+    """One declared body series: ``quantity`` of the body of region ``body``."""
+
+    name: str
+    body: str
+    quantity: str
+
+    @property
+    def column(self) -> str:
+        return f"{self.quantity}_{self.name}_{BODY_QUANTITIES[self.quantity][0]}"
 
 
 @dataclass(frozen=True)
@@ -369,10 +542,16 @@ class CaseSpec:
     tank: np.ndarray | None
     tank_key: str
     walls: dict[str, Wall]
-    phases: tuple[str, ...]
+    phases: tuple[str, ...]  # the Newtonian and granular phases: the solver's phase indices
+    models: dict[str, str]  # model of each of those phases
     regions: tuple[RegionSpec, ...]
+    rigid: dict[str, RigidPhase]
+    bodies: tuple[BodyRegion, ...]
+    water_phase: int  # index into phases, -1: none
+    choices: dict[str, tuple[str, ...]]  # flat text parameter -> its allowed values
     probes: dict[str, tuple[float, float]]
     gauges: dict[str, float]
+    body_series: dict[str, BodySeries]
     gauge_phases: tuple[int, ...] | None
     references: dict[str, ReferenceCurve]
     metrics: tuple[MetricSpec, ...]
@@ -411,20 +590,32 @@ class DeclarativeCase(Case):
         spec = self.spec
         if params["input_files_sha256"] != spec.defaults["input_files_sha256"]:
             raise self._fail("input_files_sha256 is set by the loader and cannot be overridden")
-        for region in spec.regions:
-            key = f"initial_state_{region.name}"
-            if params[key] not in INITIAL_STATES:
+        for key, allowed in spec.choices.items():
+            if params[key] not in allowed:
                 raise self._fail(
-                    f"{key} ({spec.origins[key]}) must be one of {list(INITIAL_STATES)}, "
+                    f"{key} ({spec.origins[key]}) must be one of {list(allowed)}, "
                     f"got {params[key]!r}"
                 )
         for key in [k for k in ("gravity", "output_dt", "gauge_band") if k in params]:
             if not params[key] > 0.0:
                 raise self._fail(f"{key} ({spec.origins[key]}) must be > 0, got {params[key]}")
+        if not 0.0 <= params["wetting_water_fraction"] <= 1.0:
+            raise self._fail(
+                "wetting_water_fraction (physics.wetting_water_fraction) must lie in [0, 1], "
+                f"got {params['wetting_water_fraction']}"
+            )
+        for name in spec.phases:
+            regime = params.get(f"regime_{name}")
+            if regime in WET_REGIMES and spec.water_phase < 0:
+                raise self._fail(
+                    f"regime_{name} = {regime!r} ({spec.origins[f'regime_{name}']}) needs the "
+                    "ambient water: set physics.water_phase to a Newtonian phase"
+                )
         try:
             self._physics(params)
             self._numerics(params)
             self._phases(params)
+            self._bodies(params)
         except ConfigError as err:
             raise self._fail(str(err)) from err
         if self._uses_tank(params):
@@ -432,6 +623,12 @@ class DeclarativeCase(Case):
 
     def _check_tank(self) -> None:
         spec = self.spec
+        if not spec.regions or spec.bodies:
+            # the exact state is that of fluid layers filling the tank: no body displaces them
+            raise self._fail(
+                "the hydrostatic state (an initial_state or a metric reference) needs fluid "
+                "regions and no rigid bodies"
+            )
         if spec.tank is None:
             raise self._fail(
                 "the hydrostatic state (an initial_state or a metric reference) needs "
@@ -455,10 +652,20 @@ class DeclarativeCase(Case):
         return params["gravity"] * math.sin(a), -params["gravity"] * math.cos(a)
 
     def _physics(self, params: Mapping[str, Any]) -> Physics:
+        water = self.spec.water_phase
         return Physics(
             density_diffusion=params["density_diffusion"],
             viscous_wall=params["viscous_wall"],
             gravity_m_s2=self._gravity(params),
+            les=params["les"],
+            les_cs=params["les_cs"],
+            water_phase=water,
+            pore_pressure=params["pore_pressure"],
+            friction_mu_w=params.get("friction_mu_w"),
+            friction_d=params["friction_d"],
+            shifting=params["shifting"],
+            wetting_water_fraction=params["wetting_water_fraction"],
+            still_water_level_m=params.get("still_water_level") if water >= 0 else None,
         )
 
     @staticmethod
@@ -466,11 +673,68 @@ class DeclarativeCase(Case):
         return numerics_from(params)
 
     def _phases(self, params: Mapping[str, Any]) -> list[Phase]:
-        return [Phase(p, params[f"rho0_{p}"], params[f"eta_{p}"]) for p in self.spec.phases]
+        """The solver's phases: the Newtonian and granular ones, in file order."""
+        return [self._phase(name, params) for name in self.spec.phases]
+
+    def _phase(self, name: str, params: Mapping[str, Any]) -> Phase:
+        rho0 = params[f"rho0_{name}"]
+        if self.spec.models[name] == NEWTONIAN:
+            return Phase(name, rho0, params[f"eta_{name}"])
+        values = {f: params[f"{key}_{name}"] for key, (f, _, _) in GRANULAR_KEYS.items()}
+        try:
+            granular = Granular(regime=params[f"regime_{name}"], **values)
+        except ConfigError as err:
+            raise ConfigError(f"phases.{name} (parameters <key>_{name}): {err}") from err
+        # as the granular slides: the rheology sets the viscosity from the first stage on
+        return Phase(name, rho0, granular.eta_max_pa_s, granular)
+
+    def _bodies(self, params: Mapping[str, Any]) -> list[RigidBodySpec]:
+        """One rigid body per region of a rigid phase, with that phase's motion model."""
+        g = np.array(self._gravity(params))
+        out = []
+        for body in self.spec.bodies:
+            p = body.phase
+            where = f"regions.{body.name} (phase {p})"
+            try:
+                if params[f"motion_{p}"] == SLIDE:
+                    direction = self.spec.rigid[p].direction
+                    if direction is None:
+                        raise ConfigError(
+                            f"motion_{p} = 'slide' needs phases.{p}.direction, the downslope "
+                            "direction [x, y]"
+                        )
+                    tangent = np.array(direction) / math.hypot(*direction)
+                    normal = np.array([-tangent[1], tangent[0]])
+                    # the guide's normal points out of the bed, against gravity
+                    normal = -normal if float(normal @ g) > 0.0 else normal
+                    motion: ConstrainedSlide | PlanarContact = ConstrainedSlide(
+                        tangent, normal, params[f"mu_{p}"], params.get(f"stop_travel_{p}", math.inf)
+                    )
+                else:
+                    motion = PlanarContact(
+                        tuple(self.spec.walls.values()),
+                        params[f"mu_{p}"],
+                        CONTACT_SPACING_DX * params["dx"],
+                    )
+                out.append(RigidBodySpec(body.name, body.polygon, params[f"density_{p}"], motion))
+            except ConfigError as err:
+                raise ConfigError(f"{where}: {err}") from err
+        return out
+
+    def _claim(
+        self, taken: dict[tuple[int, int], str], name: str, pts: np.ndarray, dx: float
+    ) -> None:
+        """Mark the lattice cells of a region's points; a cell taken twice is an overlap."""
+        # All regions and bodies share one lattice, so equal indices mean the same point twice.
+        cells = set(map(tuple, np.rint(pts / dx - 0.5).astype(np.int64).tolist()))
+        clash = next((taken[c] for c in cells if c in taken), None)
+        if clash is not None:
+            raise self._fail(f"regions.{name} overlaps regions.{clash}")
+        taken.update(dict.fromkeys(cells, name))
 
     def _lattice(self, dx: float, walls: list[Wall]) -> tuple[np.ndarray, np.ndarray]:
-        """Lattice points of every region and the region index of each."""
-        pts, owner = [], []
+        """Lattice points of every non-rigid region and the region index of each."""
+        pts, owner = [np.zeros((0, 2))], [np.zeros(0, dtype=int)]
         taken: dict[tuple[int, int], str] = {}
         for k, region in enumerate(self.spec.regions):
             p = lattice_points(region.polygon, dx, walls)
@@ -479,15 +743,21 @@ class DeclarativeCase(Case):
                     f"regions.{region.name} holds no lattice point at dx = {dx} m "
                     "(points at least dx/2 from the walls): refine dx or enlarge the polygon"
                 )
-            # All regions share one lattice, so equal indices mean the same point twice.
-            cells = set(map(tuple, np.rint(p / dx - 0.5).astype(np.int64).tolist()))
-            clash = next((taken[c] for c in cells if c in taken), None)
-            if clash is not None:
-                raise self._fail(f"regions.{region.name} overlaps regions.{clash}")
-            taken.update(dict.fromkeys(cells, region.name))
+            self._claim(taken, region.name, p, dx)
             pts.append(p)
             owner.append(np.full(len(p), k))
         return np.concatenate(pts), np.concatenate(owner)
+
+    def _check_bodies(self, bodies: list[RigidBodySpec], dx: float) -> None:
+        taken: dict[tuple[int, int], str] = {}
+        for body in bodies:
+            p, _ = body_particles(body, dx)
+            if len(p) == 0:
+                raise self._fail(
+                    f"regions.{body.name} holds no lattice point strictly inside at dx = {dx} m: "
+                    "a body needs particles; refine dx or enlarge the polygon"
+                )
+            self._claim(taken, body.name, p, dx)
 
     def _stack_order(self, params: Mapping[str, Any]) -> list[int]:
         """Phases bottom first, by the area-weighted height of their regions along -g."""
@@ -524,19 +794,46 @@ class DeclarativeCase(Case):
                 "the fluid must fit below the tank's top"
             ) from err
 
+    def _pore_water(
+        self,
+        params: Mapping[str, Any],
+        pts: np.ndarray,
+        phase: np.ndarray,
+        hydro: np.ndarray,
+        exact: TankHydrostatics | None,
+    ) -> np.ndarray:
+        """Starting pore-water density of each particle (SPEC §1.9b; 0 but in wet grains)."""
+        spec = self.spec
+        rho_w0 = params[f"rho0_{spec.phases[spec.water_phase]}"]
+        regime = [params.get(f"regime_{p}") for p in spec.phases]
+        wet = np.array([r in WET_REGIMES for r in regime], dtype=bool)[phase]
+        rho_w = np.where(wet, rho_w0, 0.0)
+        if exact is not None:
+            submerged = np.array([r == "submerged" for r in regime], dtype=bool)[phase] & hydro
+            pore = hydrostatic_pore_density(
+                exact.height(pts), exact.surface_level, rho_w0, exact.g, params["c0"]
+            )
+            rho_w = np.where(submerged, pore, rho_w)
+        return rho_w
+
     def build(self, params: Mapping[str, Any]) -> Scene:
         spec, dx = self.spec, params["dx"]
         walls = list(spec.walls.values())
         ghosts = build_ghosts(walls, dx)
+        bodies = self._bodies(params)
+        self._check_bodies(bodies, dx)
         pts, owner = self._lattice(dx, walls)
-        region_phase = np.array([r.phase for r in spec.regions])
+        if bodies:
+            kept = uncovered(pts, bodies, dx)
+            pts, owner = pts[kept], owner[kept]
+        region_phase = np.array([r.phase for r in spec.regions], dtype=int)
         phase = region_phase[owner]
         phases = self._phases(params)
         rho0 = np.array([p.rho0_kg_m3 for p in phases])
         eta = np.array([p.eta_pa_s for p in phases])
         starts = [params[f"initial_state_{r.name}"] for r in spec.regions]
-        hydro = np.array([s == HYDROSTATIC for s in starts])[owner]
-        rho_init = None
+        hydro = np.array([s == HYDROSTATIC for s in starts], dtype=bool)[owner]
+        rho_init, exact = None, None
         if hydro.any():
             # As the slope basin: both states hold the particle set's mass (rho0 dx^2 each),
             # the incompressible one placing the lattice, so no particle piles onto the surface.
@@ -545,9 +842,11 @@ class DeclarativeCase(Case):
             moved = move_to_levels(pts, self.tank_state(params, masses, False), exact)
             pts = np.where(hydro[:, None], moved, pts)
             rho_init = np.where(hydro, exact.density(pts, rho0[phase]), rho0[phase])
-        particles = make_particles(
-            pts, phase, rho0, eta, dx, ghosts.positions, ghosts.normals, rho_init=rho_init
+        particles = make_particles_with_bodies(
+            pts, phase, rho0, eta, dx, ghosts, bodies, rho_init=rho_init
         )
+        if spec.water_phase >= 0:
+            particles.rho_w[: len(pts)] = self._pore_water(params, pts, phase, hydro, exact)
         margin = BOUNDS_MARGIN_DX * dx
         x0, x1, y0, y1 = spec.domain
         return Scene(
@@ -558,6 +857,7 @@ class DeclarativeCase(Case):
             (x0 - margin, x1 + margin, y0 - margin, y1 + margin),
             phases,
             name=self.name,
+            bodies=bodies,
         )
 
     # Observers and metrics -----------------------------------------------------------------
@@ -569,10 +869,14 @@ class DeclarativeCase(Case):
         )
         return self.tank_state(params, masses)
 
+    @staticmethod
+    def _sample_times(params: Mapping[str, Any]) -> np.ndarray:
+        n = int(round(params["t_end"] / params["output_dt"]))
+        return np.linspace(0.0, n * params["output_dt"], n + 1)
+
     def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
         spec = self.spec
-        n = int(round(params["t_end"] / params["output_dt"]))
-        times = np.linspace(0.0, n * params["output_dt"], n + 1)
+        times = self._sample_times(params)
         found: list[Observer] = []
         if spec.probes:
             exact = self._exact_for_scene(params, scene) if self._hydrostatic_metrics() else None
@@ -624,6 +928,12 @@ class DeclarativeCase(Case):
                     )
             elif isinstance(obs, Snapshots):
                 snaps = obs
+        if scene.bodies:
+            tables["body_history"], frame = self._body_tables(params, scene, summary)
+            if spec.body_series:
+                tables["body_series"] = frame
+            for name, body_series in spec.body_series.items():
+                series[name] = (frame["t_s"].to_numpy(), frame[body_series.column].to_numpy(), None)
         metrics: dict[str, float] = {}
         notes: list[str] = []
         for metric in spec.metrics:
@@ -638,16 +948,19 @@ class DeclarativeCase(Case):
                 tables["snapshots"] = pd.concat(
                     [f.assign(t_s=t) for t, f in sorted(snaps.frames.items())], ignore_index=True
                 )
+        # a case of bodies alone has no particle mass, density or wall distance to report
         if summary.history:
-            h0, h1 = summary.history[0], summary.history[-1]
-            metrics["mass_rel_change"] = (h1["mass_kg_m"] - h0["mass_kg_m"]) / h0["mass_kg_m"]
-            metrics["max_density_deviation"] = max(
-                h["max_density_deviation"] for h in summary.history
-            )
             tables["diagnostics"] = pd.DataFrame(summary.history)
+            if spec.regions:
+                h0, h1 = summary.history[0], summary.history[-1]
+                metrics["mass_rel_change"] = (h1["mass_kg_m"] - h0["mass_kg_m"]) / h0["mass_kg_m"]
+                metrics["max_density_deviation"] = max(
+                    h["max_density_deviation"] for h in summary.history
+                )
         metrics["n_wall_penetrations"] = float(summary.n_penetrated)
         metrics["n_deactivated"] = float(summary.n_deactivated)
-        metrics["min_wall_distance_dx"] = summary.min_wall_distance / params["dx"]
+        if spec.regions:
+            metrics["min_wall_distance_dx"] = summary.min_wall_distance / params["dx"]
         reference: dict[str, Any] = {
             "kind": f"declared in the case file {spec.source.name}",
             "case_file": str(spec.source),
@@ -664,6 +977,16 @@ class DeclarativeCase(Case):
                 for name, curve in spec.references.items()
             },
         }
+        if scene.bodies:
+            reference["bodies"] = {
+                body.name: {
+                    "mass_kg_m": body.mass_kg,
+                    "centroid_m": body.centroid.tolist(),
+                    "motion": type(body.motion).__name__,
+                    "mu": body.motion.mu,
+                }
+                for body in scene.bodies
+            }
         if exact is not None:
             probe_xy = np.array(list(spec.probes.values()))
             reference[HYDROSTATIC] = {
@@ -676,6 +999,26 @@ class DeclarativeCase(Case):
                 ),
             }
         return CaseOutput(metrics=metrics, tables=tables, reference=reference, notes=notes)
+
+    def _body_tables(
+        self, params: Mapping[str, Any], scene: Scene, summary: RunSummary
+    ) -> tuple[pd.DataFrame, pd.DataFrame]:
+        """Every step of every body (with its name), and the body series at the sample times."""
+        names = [b.name for b in self.spec.bodies]
+        columns = ["t_s", *(s.column for s in self.spec.body_series.values())]
+        history = pd.DataFrame(summary.bodies)
+        if history.empty:
+            return history, pd.DataFrame(columns=columns, dtype=float)
+        history.insert(1, "name", [names[int(b)] for b in history["body"]])
+        on_grid = _on_grid(history["t"].to_numpy(), self._sample_times(params))
+        # every body has a row at every step, so all series share the first body's times
+        frame = {"t_s": history["t"][on_grid & (history["body"] == 0)].to_numpy()}
+        for body_series in self.spec.body_series.values():
+            b = names.index(body_series.body)
+            rows = history[on_grid & (history["body"] == b)]
+            values = BODY_QUANTITIES[body_series.quantity][1]
+            frame[body_series.column] = values(rows, scene.bodies[b].centroid)
+        return history, pd.DataFrame(frame, columns=columns)
 
     def _score(
         self,
@@ -707,6 +1050,14 @@ class DeclarativeCase(Case):
         except ValueError as err:
             notes.append(f"metric {metric.name} is NaN: {err}")
             return math.nan
+
+
+def _on_grid(t: np.ndarray, grid: np.ndarray) -> np.ndarray:
+    """Times that are sample times (to TIME_TOL_S): the loop lands its steps on them exactly."""
+    k = np.searchsorted(grid, t)
+    below = grid[np.clip(k - 1, 0, len(grid) - 1)]
+    above = grid[np.clip(k, 0, len(grid) - 1)]
+    return np.minimum(np.abs(t - below), np.abs(t - above)) <= TIME_TOL_S
 
 
 # Geometry helpers ----------------------------------------------------------------------------
@@ -757,7 +1108,14 @@ def _coerce(source: Path, key: str, name: str, value: Any, defaults: Mapping[str
         return value
     if isinstance(default, tuple) and isinstance(value, list) and all(map(_is_number, value)):
         return tuple(float(v) for v in value)
-    kind = {float: "a finite number", str: "a string", tuple: "an array of numbers"}
+    if isinstance(default, bool) and isinstance(value, bool):
+        return value
+    kind = {
+        float: "a finite number",
+        str: "a string",
+        tuple: "an array of numbers",
+        bool: "a boolean",
+    }
     raise CaseFileError(
         f"{source}: {key}.{name} must be {kind[type(default)]} like its default "
         f"{default!r}, got {_describe(value)}"
@@ -813,6 +1171,7 @@ def _read_metrics(
     entries: Any,
     probes: Mapping[str, Any],
     gauges: Mapping[str, Any],
+    body_series: Mapping[str, BodySeries],
     references: Mapping[str, ReferenceCurve],
 ) -> tuple[MetricSpec, ...]:
     if not isinstance(entries, list):
@@ -822,7 +1181,7 @@ def _read_metrics(
     out: list[MetricSpec] = []
     for k, entry in enumerate(entries):
         t = _Table(source, f"metrics[{k}]", entry)
-        series = t.text("series", choices=[*probes, *gauges])
+        series = t.text("series", choices=[*probes, *gauges, *body_series])
         reference = t.text("reference", choices=[*references, HYDROSTATIC])
         if reference == HYDROSTATIC:
             if series not in probes:
@@ -849,14 +1208,24 @@ def _read_metrics(
 
 
 class _Parameters:
-    """The flat parameters being collected, with the file key each came from (for messages)."""
+    """The flat parameters being collected, with the file key each came from (for messages)
+    and, for text parameters with a fixed set of values, those values."""
 
-    def __init__(self) -> None:
+    def __init__(self, source: Path) -> None:
+        self.source = source
         self.defaults: dict[str, Any] = {}
         self.origins: dict[str, str] = {}
+        self.choices: dict[str, tuple[str, ...]] = {}
 
-    def add(self, flat: str, key: str, value: Any) -> None:
+    def add(self, flat: str, key: str, value: Any, choices: Any = None) -> None:
+        if flat in self.defaults:
+            raise CaseFileError(
+                f"{self.source}: {key} and {self.origins[flat]} would both be the parameter "
+                f"{flat!r}: rename a phase or region"
+            )
         self.defaults[flat], self.origins[flat] = value, key
+        if choices is not None:
+            self.choices[flat] = tuple(choices)
 
 
 def _read_gravity(top: _Table, params: _Parameters) -> None:
@@ -901,42 +1270,123 @@ def _read_walls(top: _Table) -> tuple[dict[str, Wall], dict[str, str]]:
     return walls, keys
 
 
+@dataclass
+class _Materials:
+    """The phases and regions of a file, split into particle phases and rigid bodies."""
+
+    phases: list[str] = field(default_factory=list)
+    models: dict[str, str] = field(default_factory=dict)
+    rigid: dict[str, RigidPhase] = field(default_factory=dict)
+    regions: list[RegionSpec] = field(default_factory=list)
+    bodies: list[BodyRegion] = field(default_factory=list)
+
+
+def _read_granular(table: _Table, name: str, params: _Parameters) -> None:
+    """The mu(I) keys of a granular phase, each checked here so the message names its key."""
+    values: dict[str, float] = {}
+    for key, (attr, unit, positive) in GRANULAR_KEYS.items():
+        default = _REQUIRED if key in GRANULAR_REQUIRED else _default(Granular, attr)
+        values[key] = table.number(key, unit, default, positive=positive)
+    if values["mu1"] < 0.0:
+        raise table.error("mu1", "a finite number >= 0 (-)", values["mu1"])
+    if values["mu2"] < values["mu1"]:
+        raise table.error("mu2", f"a finite number >= mu1 = {values['mu1']:g} (-)", values["mu2"])
+    if values["eta_min"] > values["eta_max"]:
+        expected = f"a finite number in (0, eta_max = {values['eta_max']:g}] (Pa s)"
+        raise table.error("eta_min", expected, values["eta_min"])
+    regime = table.text("regime", _default(Granular, "regime"), GRANULAR_REGIMES)
+    params.add(f"regime_{name}", table.key("regime"), regime, GRANULAR_REGIMES)
+    for key, value in values.items():
+        params.add(f"{key}_{name}", table.key(key), value)
+
+
+def _read_rigid(table: _Table, name: str, params: _Parameters) -> RigidPhase:
+    density = table.number("density", "kg/m^3", positive=True)
+    params.add(f"density_{name}", table.key("density"), density)
+    motion = table.text("motion", choices=MOTIONS)
+    params.add(f"motion_{name}", table.key("motion"), motion, MOTIONS)
+    params.add(f"mu_{name}", table.key("mu"), table.number("mu", "-", 0.0, minimum=0.0))
+    direction = None
+    if motion == SLIDE or table.has("direction"):
+        direction = table.point("direction")
+        if math.hypot(*direction) == 0.0:
+            raise table.error("direction", "a non-zero [x, y] direction", list(direction))
+    if table.has("stop_travel"):
+        travel = table.number("stop_travel", "m", positive=True)
+        params.add(f"stop_travel_{name}", table.key("stop_travel"), travel)
+    return RigidPhase(name, direction)
+
+
 def _read_materials(
     top: _Table, domain: tuple[float, float, float, float], params: _Parameters
-) -> tuple[list[str], list[RegionSpec]]:
-    phases: list[str] = []
+) -> _Materials:
+    found = _Materials()
     for name, table in top.named("phases", required=True).items():
-        model = table.text("model")
-        if model not in SUPPORTED_MODELS:
-            raise CaseFileError(
-                f"{top.source}: {table.key('model')} = {model!r} is not supported yet: the "
-                'solver has Newtonian fluids only (model = "newtonian" with rho0 and eta); '
-                "granular mu(I) phases and rigid bodies come later"
-            )
-        params.add(f"rho0_{name}", table.key("rho0"), table.number("rho0", "kg/m^3", positive=True))
-        eta = table.number("eta", "Pa s")
-        if eta < 0.0:
-            raise table.error("eta", "a viscosity >= 0 (Pa s)", eta)
-        params.add(f"eta_{name}", table.key("eta"), eta)
+        model = table.text("model", choices=MODELS)
+        if model == RIGID:
+            found.rigid[name] = _read_rigid(table, name, params)
+        else:
+            found.phases.append(name)
+            found.models[name] = model
+            rho0 = table.number("rho0", "kg/m^3", positive=True)
+            params.add(f"rho0_{name}", table.key("rho0"), rho0)
+            if model == NEWTONIAN:
+                eta = table.number("eta", "Pa s", minimum=0.0)
+                params.add(f"eta_{name}", table.key("eta"), eta)
+            else:
+                _read_granular(table, name, params)
         table.close()
-        phases.append(name)
-    regions: list[RegionSpec] = []
     for name, table in top.named("regions", required=True).items():
-        phase = table.text("phase", choices=phases)
+        phase = table.text("phase", choices=[*found.phases, *found.rigid])
         polygon = table.points("polygon", 3)
         if not all(_in_domain(domain, x, y) for x, y in polygon):
             where = f"inside the domain ({_domain_text(domain)})"
             raise table.error("polygon", where, polygon.tolist())
-        if _area_centroid(polygon)[0] == 0.0:
+        area = _area_centroid(polygon)[0]
+        if area == 0.0:
             raise table.error("polygon", "a polygon of non-zero area", polygon.tolist())
+        if phase in found.rigid:
+            if "initial_state" in table.data:
+                raise table.error(
+                    "initial_state",
+                    "absent in a region of a rigid phase (a body starts at rest)",
+                    table.data["initial_state"],
+                )
+            table.close()
+            # solver.rigid.RigidBodySpec takes its polygon counter-clockwise
+            found.bodies.append(BodyRegion(name, phase, polygon if area > 0 else polygon[::-1]))
+            continue
         state = table.text("initial_state", "rest", choices=INITIAL_STATES)
         table.close()
-        params.add(f"initial_state_{name}", table.key("initial_state"), state)
-        regions.append(RegionSpec(name, phases.index(phase), polygon))
-    unused = [p for k, p in enumerate(phases) if all(r.phase != k for r in regions)]
+        params.add(f"initial_state_{name}", table.key("initial_state"), state, INITIAL_STATES)
+        found.regions.append(RegionSpec(name, found.phases.index(phase), polygon))
+    used = {found.phases[r.phase] for r in found.regions} | {b.phase for b in found.bodies}
+    unused = [p for p in [*found.phases, *found.rigid] if p not in used]
     if unused:
         raise CaseFileError(f"{top.source}: phases.{unused[0]} is declared but no region uses it")
-    return phases, regions
+    return found
+
+
+def _read_physics(top: _Table, found: _Materials, params: _Parameters) -> int:
+    """The [physics] switches; returns the index of the water phase (-1: none)."""
+    phy = top.sub("physics") or _Table(top.source, "physics", {})
+    params.add("les", "physics.les", phy.flag("les", _default(Physics, "les")))
+    les_cs = phy.number("les_cs", "-", _default(Physics, "les_cs"), minimum=0.0)
+    params.add("les_cs", "physics.les_cs", les_cs)
+    for key, choices in (("shifting", SHIFTING_MODES), ("pore_pressure", PORE_PRESSURE_OPTIONS)):
+        params.add(key, f"physics.{key}", phy.text(key, _default(Physics, key), choices), choices)
+    if phy.has("friction_mu_w"):
+        mu_w = phy.number("friction_mu_w", "-", minimum=0.0)
+        params.add("friction_mu_w", "physics.friction_mu_w", mu_w)
+    for key in ("friction_d", "wetting_water_fraction"):
+        value = phy.number(key, "-", _default(Physics, key), minimum=0.0, maximum=1.0)
+        params.add(key, f"physics.{key}", value)
+    water = -1
+    if phy.has("water_phase"):
+        fluids = [p for p in found.phases if found.models[p] == NEWTONIAN]
+        water = found.phases.index(phy.text("water_phase", choices=fluids))
+    phy.close()
+    return water
 
 
 def _read_numerics(top: _Table, params: _Parameters) -> dict[str, Tier]:
@@ -971,13 +1421,22 @@ def _read_numerics(top: _Table, params: _Parameters) -> dict[str, Tier]:
     return tiers
 
 
+@dataclass
+class _Outputs:
+    probes: dict[str, tuple[float, float]]
+    gauges: dict[str, float]
+    gauge_phases: tuple[int, ...] | None
+    body_series: dict[str, BodySeries]
+
+
 def _read_outputs(
     top: _Table,
     domain: tuple[float, float, float, float],
-    phases: list[str],
+    found: _Materials,
     params: _Parameters,
-) -> tuple[dict[str, tuple[float, float]], dict[str, float], tuple[int, ...] | None]:
-    """Probes, gauges and the phases the gauges count."""
+) -> _Outputs:
+    """Probes, gauges, the phases the gauges count, and the body series."""
+    phases = found.phases
     out = top.sub("outputs") or _Table(top.source, "outputs", {})
     params.add("output_dt", "outputs.dt", out.number("dt", "s", 0.01, positive=True))
     params.add("snapshot_times", "outputs.snapshot_times", out.numbers("snapshot_times", "s", []))
@@ -1012,8 +1471,24 @@ def _read_outputs(
             if not isinstance(names, list) or not names or any(n not in phases for n in names):
                 raise out.error("gauge_phases", f"an array of phases from {phases}", names)
             gauge_phases = tuple(phases.index(n) for n in names)
+    body_series: dict[str, BodySeries] = {}
+    bodies = [b.name for b in found.bodies]
+    for name, table in out.named("body_series").items():
+        if name in probes or name in gauges:
+            raise CaseFileError(
+                f"{top.source}: {table.where}: the name is used by a probe or gauge"
+            )
+        if not bodies:
+            raise CaseFileError(
+                f"{top.source}: {table.where}: there is no body to follow; a body is a region of "
+                'a phase with model = "rigid"'
+            )
+        body = table.text("body", choices=bodies)
+        quantity = table.text("quantity", choices=BODY_QUANTITIES)
+        table.close()
+        body_series[name] = BodySeries(name, body, quantity)
     out.close()
-    return probes, gauges, gauge_phases
+    return _Outputs(probes, gauges, gauge_phases, body_series)
 
 
 def _read_overrides(
@@ -1052,7 +1527,7 @@ def _read_spec(source: Path) -> CaseSpec:
         raise top.error("name", "a name of letters, digits, '.', '_' or '-'", name)
     kind = top.text("kind", choices=("validation", "verification"))
     title = top.text("title")
-    params = _Parameters()
+    params = _Parameters(source)
     dom = top.sub("domain", required=True)
     domain = (*dom.interval("x"), *dom.interval("y"))
     tank = dom.points("tank", 3, None)
@@ -1066,16 +1541,22 @@ def _read_spec(source: Path) -> CaseSpec:
     if tank is None and len(walls) == 1:
         ((wall_name, wall),) = walls.items()
         tank, tank_key = wall.vertices, f"{wall_keys[wall_name]} (closed: the default domain.tank)"
-    phases, regions = _read_materials(top, domain, params)
+    found = _read_materials(top, domain, params)
+    water_phase = _read_physics(top, found, params)
     tiers = _read_numerics(top, params)
-    probes, gauges, gauge_phases = _read_outputs(top, domain, phases, params)
+    outputs = _read_outputs(top, domain, found, params)
     references: dict[str, ReferenceCurve] = {}
     for ref_name, table in top.named("references").items():
         if ref_name == HYDROSTATIC:
             raise CaseFileError(f"{source}: {table.where}: the name 'hydrostatic' is reserved")
         references[ref_name] = _read_reference(source, table)
     metrics = _read_metrics(
-        source, top.raw("metrics", "[[metrics]] tables", []), probes, gauges, references
+        source,
+        top.raw("metrics", "[[metrics]] tables", []),
+        outputs.probes,
+        outputs.gauges,
+        outputs.body_series,
+        references,
     )
     digest = hashlib.sha256(blob)
     for curve in references.values():
@@ -1095,11 +1576,17 @@ def _read_spec(source: Path) -> CaseSpec:
         tank=tank,
         tank_key=tank_key,
         walls=walls,
-        phases=tuple(phases),
-        regions=tuple(regions),
-        probes=probes,
-        gauges=gauges,
-        gauge_phases=gauge_phases,
+        phases=tuple(found.phases),
+        models=found.models,
+        regions=tuple(found.regions),
+        rigid=found.rigid,
+        bodies=tuple(found.bodies),
+        water_phase=water_phase,
+        choices=params.choices,
+        probes=outputs.probes,
+        gauges=outputs.gauges,
+        body_series=outputs.body_series,
+        gauge_phases=outputs.gauge_phases,
         references=references,
         metrics=metrics,
         variants=variants,

@@ -8,17 +8,27 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from matplotlib.path import Path as PolygonPath
 
 from cases.case import CaseError
 from cases.declarative import CaseFileError, discover, load_case_file
 from cases.harness import run_case
 from cases.references import ReferenceDataError
+from solver.config import Granular, Physics
+from solver.pore_pressure import hydrostatic_pore_density
+from solver.rigid import ConstrainedSlide, PlanarContact, body_particles
 from solver.simulation import ParticleView, RunSummary
 
 DATA = Path(__file__).parent / "data" / "toml_case"
 CASE_FILE = DATA / "water_column.toml"
+GRANULAR_FILE = DATA / "submerged_layer.toml"
 CATALOGUE = Path(__file__).resolve().parent.parent / "cases" / "catalogue"
 TANK_FILE = CATALOGUE / "hydrostatic_tank.toml"
+RIGID_FILE = CATALOGUE / "rigid_block_incline.toml"
+RIGID_CSV = CATALOGUE / "rigid_block_incline_exact.csv"
+# the incline of RIGID_FILE: bed along (4, -3) / 5, mu = 1/4, so a = 9.81 (0.6 - 0.2)
+SLOPE_T, SLOPE_N = np.array([0.8, -0.6]), np.array([0.6, 0.8])
+BLOCK_A = 9.81 * 0.4
 
 
 @pytest.fixture(scope="module")
@@ -29,6 +39,27 @@ def column():
 @pytest.fixture(scope="module")
 def tank():
     return load_case_file(TANK_FILE)
+
+
+@pytest.fixture(scope="module")
+def layer():
+    return load_case_file(GRANULAR_FILE)
+
+
+@pytest.fixture(scope="module")
+def block():
+    return load_case_file(RIGID_FILE)
+
+
+def edited(tmp_path: Path, base: Path, old: str, new: str, name: str = "edited.toml") -> Path:
+    """A copy of ``base`` (with its reference files) with ``old`` replaced once by ``new``."""
+    text = base.read_text()
+    assert text.count(old) >= 1, old
+    path = tmp_path / name
+    path.write_text(text.replace(old, new, 1))
+    for csv in base.parent.glob("*.csv"):
+        shutil.copy(csv, tmp_path)
+    return path
 
 
 def test_case_file_maps_to_case_attributes_and_flat_parameters(column):
@@ -56,8 +87,19 @@ def test_case_file_maps_to_case_attributes_and_flat_parameters(column):
         "initial_state_water": "rest",
         "output_dt": 0.01,
         "snapshot_times": (0.5,),
+        # the [physics] table is absent: the solver's defaults, friction off (no parameter)
+        "les": False,
+        "les_cs": 0.12,
+        "shifting": "off",
+        "pore_pressure": "A",
+        "friction_d": 0.5,
+        "wetting_water_fraction": 0.05,
     }
     assert {k: params[k] for k in expected} == expected
+    assert "friction_mu_w" not in params
+    assert column.build(params).physics == Physics(
+        density_diffusion="incremental", gravity_m_s2=(0.0, -9.81)
+    )
     # The CSV holds ms and kPa; the file's mapping turns them into s (shifted by 0.5 s) and Pa.
     ref = column.spec.references["exact"]
     np.testing.assert_allclose(ref.x, np.linspace(0.5, 1.0, 11), rtol=0, atol=1e-12)
@@ -150,6 +192,208 @@ def test_builtin_hydrostatic_tank_stays_at_its_exact_state(tank, tmp_path):
         assert m[f"p_relerr_max_{probe}"] < 0.02
 
 
+def test_granular_phase_and_physics_keys_reach_the_scene(layer):
+    params = layer.resolve("smoke")
+    expected = {
+        "rho0_sand": 1900.0,
+        "d_s_sand": 2.0e-3,
+        "rho_grain_sand": 2650.0,
+        "regime_sand": "submerged",
+        "mu1_sand": 0.4,
+        "mu2_sand": 0.6,
+        "i0_sand": 0.3,
+        "c_d_sand": 0.5,
+        "m_s_sand": 50.0,
+        "eta_max_sand": 1.0,
+        "eta_min_sand": 2.0e-3,
+        "les": True,
+        "les_cs": 0.1,
+        "shifting": "two_step",
+        "pore_pressure": "B",
+        "friction_mu_w": 0.05,
+        "friction_d": 0.4,
+        "wetting_water_fraction": 0.1,
+    }
+    assert {k: params[k] for k in expected} == expected
+    scene = layer.build(params)
+    water, sand = scene.phases
+    assert (water.name, water.granular) == ("water", None)
+    assert sand.granular == Granular(
+        2.0e-3, 2650.0, "submerged", 0.4, 0.6, 0.3, 0.5, 50.0, 1.0, 2e-3
+    )
+    # the starting viscosity of grains is eta_max, as in the Python granular slides
+    assert (sand.rho0_kg_m3, sand.eta_pa_s) == (1900.0, 1.0)
+    assert scene.physics == Physics(
+        les=True,
+        les_cs=0.1,
+        water_phase=0,
+        pore_pressure="B",
+        friction_mu_w=0.05,
+        friction_d=0.4,
+        shifting="two_step",
+        wetting_water_fraction=0.1,
+        still_water_level_m=0.1,
+    )
+    # the hydrostatic start gives the submerged grains hydrostatic pore water below the exact
+    # state's surface and leaves the water's own pore density at 0
+    pt = scene.particles
+    grains, fluid = (pt.kind == 0) & (pt.phase == 1), (pt.kind == 0) & (pt.phase == 0)
+    assert np.count_nonzero(grains) == 20 * 4 and np.count_nonzero(fluid) == 20 * 6
+    masses = np.array([120 * 1000.0, 80 * 1900.0]) * 0.01**2
+    exact = layer.tank_state(params, masses)
+    xy = np.column_stack([pt.x[grains], pt.y[grains]])
+    pore = hydrostatic_pore_density(xy[:, 1], exact.surface_level, 1000.0, 9.81, 20.0)
+    np.testing.assert_allclose(pt.rho_w[grains], pore, rtol=1e-12)  # the same formula
+    assert np.all(pt.rho_w[fluid] == 0.0)
+    assert np.all(pt.rho_w[grains] > 1000.0)
+    # --set reaches the granular constants, checked as Granular checks them
+    dry = layer.build(layer.resolve("smoke", sets={"regime_sand": "dry", "mu1_sand": "0.5"}))
+    assert (dry.phases[1].granular.regime, dry.phases[1].granular.mu1) == ("dry", 0.5)
+    with pytest.raises(CaseError, match=r"phases\.sand .*mu1, mu2 must satisfy"):
+        layer.resolve("smoke", sets={"mu1_sand": "0.7"})
+    with pytest.raises(CaseError, match=r"regime_sand .*'dry', 'submerged', 'wetting'"):
+        layer.resolve("smoke", sets={"regime_sand": "soaked"})
+
+
+def test_granular_defaults_are_those_of_the_solver(tmp_path):
+    keys = (
+        "mu1 = 0.4\nmu2 = 0.6\ni0 = 0.3\nc_d = 0.5\nm_s = 50.0\neta_max = 1.0\neta_min = 2.0e-3\n"
+    )
+    case = load_case_file(edited(tmp_path, GRANULAR_FILE, 'regime = "submerged"\n' + keys, ""))
+    assert case.build(case.resolve("smoke")).phases[1].granular == Granular(2.0e-3, 2650.0)
+
+
+def test_submerged_layer_smoke_run_stays_at_rest(layer, tmp_path):
+    res = run_case(layer, layer.resolve("smoke"), tmp_path, tier="smoke", progress=False)
+    assert res["status"] == "ok" and res["t_reached"] == pytest.approx(0.2)
+    m = res["metrics"]
+    assert m["mass_rel_change"] == 0.0 and m["n_wall_penetrations"] == 0.0
+    final = pd.read_csv(tmp_path / "particles_final.csv")
+    speed = np.hypot(final["u_m_s"], final["v_m_s"])
+    # Both layers start from their exact hydrostatic state, so only the start transient of the
+    # discrete state moves them: measured at 0.2 s, grains 6.5 mm/s and water 16 mm/s, against
+    # sqrt(g h) = 0.63 m/s for the 4 cm layer that a collapse or slide would approach. Bound:
+    # 5 % of that (31 mm/s), 5x above the grains and 2x above the water.
+    assert speed.max() < 0.05 * math.sqrt(9.81 * 0.04)
+    # measured 1.96 %: the water probe's support reaches into the sand layer (the hydrostatic
+    # tank's probes, all in water, stay within 0.93 %); bound twice that
+    assert m["relerr_max_P_water_hydrostatic"] < 0.04
+
+
+def test_rigid_phase_becomes_a_body_with_its_motion_model(block, tmp_path):
+    params = block.resolve("smoke")
+    expected = {"density_block": 2000.0, "motion_block": "slide", "mu_block": 0.25}
+    assert {k: params[k] for k in expected} == expected
+    assert "stop_travel_block" not in params and "initial_state_block" not in params
+    scene = block.build(params)
+    (body,) = scene.bodies
+    assert scene.particles.n_fluid == 0 and scene.phases == []
+    assert body.name == "block" and isinstance(body.motion, ConstrainedSlide)
+    # direction (4, -3) normalised; the normal is its perpendicular against gravity
+    np.testing.assert_allclose(body.motion.tangent, SLOPE_T, rtol=0, atol=1e-15)
+    np.testing.assert_allclose(body.motion.normal, SLOPE_N, rtol=0, atol=1e-15)
+    assert body.motion.mu == 0.25 and body.motion.stop_travel_m == math.inf
+    assert body.mass_kg == pytest.approx(2000.0 * 0.4 * 0.2, rel=1e-12)  # shoelace: round-off
+    n_r = len(body_particles(body, 0.04)[0])
+    assert n_r > 0 and np.count_nonzero(scene.particles.body == 0) == n_r
+    planar = block.build(block.resolve("smoke", variant="planar")).bodies[0].motion
+    assert isinstance(planar, PlanarContact) and planar.contact_spacing_m == 0.02
+    assert planar.walls == tuple(block.spec.walls.values()) and planar.mu == 0.25
+    # a slope falling to the left, a clockwise polygon and a stop: the normal still points up
+    # out of the bed, the polygon is turned counter-clockwise
+    text = RIGID_FILE.read_text().replace("[4.0, -3.0]", "[-4.0, -3.0]\nstop_travel = 0.5")
+    poly = "[[0.4, 2.7], [0.72, 2.46], [0.84, 2.62], [0.52, 2.86]]"
+    path = tmp_path / "mirrored.toml"
+    path.write_text(text.replace(poly, "[[0.52, 2.86], [0.84, 2.62], [0.72, 2.46], [0.4, 2.7]]"))
+    shutil.copy(RIGID_CSV, tmp_path)
+    case = load_case_file(path)
+    mirrored = case.build(case.resolve("smoke")).bodies[0]
+    np.testing.assert_allclose(mirrored.motion.normal, [-0.6, 0.8], rtol=0, atol=1e-15)
+    assert mirrored.motion.stop_travel_m == case.resolve("smoke")["stop_travel_block"] == 0.5
+    assert mirrored.mass_kg == pytest.approx(body.mass_kg, rel=1e-12)
+    with pytest.raises(CaseError, match=r"motion_block \(phases\.block\.motion\).*'planar'"):
+        block.resolve("smoke", sets={"motion_block": "roll"})
+    with pytest.raises(CaseError, match=r"regions\.block \(phase block\).*mu must be >= 0"):
+        block.resolve("smoke", sets={"mu_block": "-0.1"})
+
+
+def test_a_planar_body_set_to_slide_needs_a_direction(tmp_path):
+    path = edited(tmp_path, RIGID_FILE, 'motion = "slide"\nmu = 0.25\ndirection = [4.0, -3.0]', "")
+    text = path.read_text().replace("[phases.block]", '[phases.block]\nmotion = "planar"')
+    path.write_text(text.replace('motion_block = "planar"', 'motion_block = "slide"'))
+    with pytest.raises(CaseFileError, match=r"variants\.planar: .*needs phases\.block\.direction"):
+        load_case_file(path)
+
+
+def test_fluid_around_a_body_is_cut_out_and_bodies_must_not_overlap(block, tmp_path):
+    # water filling a quadrilateral on the bed that holds the block
+    water = (
+        '[phases.water]\nmodel = "newtonian"\nrho0 = 1000.0\neta = 1.0e-3\n\n'
+        '[regions.water]\nphase = "water"\n'
+        "polygon = [[0.3, 2.775], [1.0, 2.25], [1.0, 3.0], [0.3, 3.0]]\n\n[regions.block]"
+    )
+    case = load_case_file(edited(tmp_path, RIGID_FILE, "[regions.block]", water))
+    scene = case.build(case.resolve("smoke"))
+    pt = scene.particles
+    fluid = np.column_stack([pt.x, pt.y])[pt.kind == 0]
+    rigid = np.column_stack([pt.x, pt.y])[pt.body == 0]
+    assert len(fluid) > 0 and scene.phases[0].name == "water"
+    assert not PolygonPath(scene.bodies[0].polygon).contains_points(fluid).any()
+    gap = np.min(np.hypot(*(fluid[:, None, :] - rigid[None, :, :]).transpose(2, 0, 1)))
+    # points closer than dx/2 to the R particles go, the lattice neighbours one dx away stay
+    assert gap == pytest.approx(0.04, rel=1e-9)
+    with pytest.raises(CaseError, match="no rigid bodies"):
+        case.resolve("smoke", sets={"initial_state_water": "hydrostatic"})
+    twin = '[regions.twin]\nphase = "block"\npolygon = [[0.5, 2.7], [0.8, 2.7], [0.8, 2.8]]\n'
+    case = load_case_file(
+        edited(tmp_path, RIGID_FILE, "[numerics]", twin + "\n[numerics]", "b.toml")
+    )
+    with pytest.raises(CaseError, match=r"regions\.twin overlaps regions\.block"):
+        case.build(case.resolve("smoke"))
+    speck = '[regions.speck]\nphase = "block"\npolygon = [[2.0, 1.6], [2.01, 1.6], [2.0, 1.61]]\n'
+    case = load_case_file(
+        edited(tmp_path, RIGID_FILE, "[numerics]", speck + "\n[numerics]", "c.toml")
+    )
+    with pytest.raises(CaseError, match=r"regions\.speck holds no lattice point"):
+        case.build(case.resolve("smoke"))
+
+
+def test_rigid_block_smoke_run_follows_the_exact_slide(block, tmp_path):
+    assert "rigid-block-incline" in [c.name for c in discover(CATALOGUE)]
+    # Bounds (m, m/s). Slide: RK4 integrates the uniform acceleration exactly
+    # (tests/test_rigid_motion.py), so only round-off accumulates over the N = 200 steps, at
+    # most N eps |s| = 200 x 2.2e-16 x 1.96 m = 9e-14 m (speed: 1.7e-13 m/s); bound 1e-12
+    # (measured 1.8e-15 m, 1.4e-14 m/s). Planar: the impulse solver stops at 1e-12 m/s per
+    # step, so the speed errs by at most N 1e-12 = 2e-10 m/s and the travel by
+    # N^2 dt 1e-12 / 2 = 1e-10 m (as in tests/test_rigid_motion.py; measured 1.1e-11 m and
+    # 2.2e-11 m/s).
+    bounds = {None: (1e-12, 1e-12), "planar": (1e-10, 2e-10)}
+    for variant, (s_bound, u_bound) in bounds.items():
+        out = tmp_path / str(variant)
+        params = block.resolve("smoke", variant=variant)
+        res = run_case(block, params, out, tier="smoke", progress=False)
+        assert res["status"] == "ok" and res["t_reached"] == pytest.approx(1.0)
+        m = res["metrics"]
+        assert m["body_displacement_max_abs_error_m"] < s_bound
+        assert m["body_speed_max_abs_error_m_s"] < u_bound
+        # a case of bodies alone reports no fluid health metrics
+        assert "mass_rel_change" not in m and "min_wall_distance_dx" not in m
+        series = pd.read_csv(out / "body_series.csv")
+        assert list(series.columns) == ["t_s", "displacement_S_m", "speed_U_m_s"]
+        np.testing.assert_allclose(series["t_s"], np.linspace(0.0, 1.0, 101), atol=1e-12)
+        # CSV round-trip at 10 significant digits (the harness's float format): 1e-9 relative
+        np.testing.assert_allclose(
+            series["displacement_S_m"], 0.5 * BLOCK_A * series["t_s"] ** 2, rtol=1e-9, atol=1e-12
+        )
+        history = pd.read_csv(out / "body_history.csv")
+        assert set(history["name"]) == {"block"} and len(history) == res["n_steps"] + 1
+        assert res["reference"]["bodies"]["block"]["mass_kg_m"] == pytest.approx(160.0)
+    # the metric can fail: mu = 0.3 lowers a by 9.81 x 0.8 x 0.05 = 0.39 m/s^2, 0.2 m by 1 s
+    wrong = block.resolve("smoke", sets={"mu_block": "0.3"})
+    res = run_case(block, wrong, tmp_path / "wrong", tier="smoke", progress=False)
+    assert res["metrics"]["body_displacement_max_abs_error_m"] == pytest.approx(0.1962, rel=1e-6)
+
+
 def test_a_run_that_ends_early_gets_nan_metrics_with_the_reason(column):
     params = column.resolve("smoke")
     scene = column.build(params)
@@ -203,10 +447,10 @@ MALFORMED = {
         'file = "gone.csv"',
         ["references.exact", "gone.csv", "file not found"],
     ),
-    "unsupported-model": (
+    "unknown-model": (
         'model = "newtonian"',
         'model = "mu_i"',
-        ["phases.water.model", "not supported yet", '"newtonian"'],
+        ["phases.water.model", "['granular', 'newtonian', 'rigid']", "'mu_i'"],
     ),
     "not-toml": ("[domain]", "[domain", ["TOML"]),
     "gauge-without-still-level": (
@@ -235,17 +479,152 @@ MALFORMED = {
         ["gravity", "either vector or magnitude"],
     ),
     "unknown-series": ('series = "P1"', 'series = "P9"', ["metrics[0].series", "'G1', 'P1'"]),
+    "physics-unknown-key": (
+        "[numerics]",
+        '[physics]\nles_model = "smagorinsky"\n\n[numerics]',
+        ["unknown key 'physics.les_model'", "les", "water_phase"],
+    ),
+    "physics-les-not-bool": (
+        "[numerics]",
+        '[physics]\nles = "yes"\n\n[numerics]',
+        ["physics.les", "a boolean"],
+    ),
+    "body-series-without-body": (
+        "[outputs.wave_gauges]",
+        '[outputs.body_series.S]\nbody = "water"\nquantity = "x"\n\n[outputs.wave_gauges]',
+        ["outputs.body_series.S", "no body", 'model = "rigid"'],
+    ),
+}
+# The same for the granular test case (submerged_layer.toml): its phase and [physics] table.
+MALFORMED_GRANULAR = {
+    "negative-d_s": ("d_s = 2.0e-3", "d_s = -2.0e-3", ["phases.sand.d_s", "> 0 (m)"]),
+    "missing-rho_grain": (
+        "rho_grain = 2650.0\n",
+        "",
+        ["missing required key 'phases.sand.rho_grain'", "kg/m^3"],
+    ),
+    "string-i0": ("i0 = 0.3", 'i0 = "0.3"', ["phases.sand.i0", "a finite number > 0 (-)"]),
+    "negative-mu1": ("mu1 = 0.4", "mu1 = -0.1", ["phases.sand.mu1", ">= 0"]),
+    "mu2-below-mu1": ("mu2 = 0.6", "mu2 = 0.3", ["phases.sand.mu2", ">= mu1 = 0.4"]),
+    "eta_min-above-eta_max": (
+        "eta_min = 2.0e-3",
+        "eta_min = 2.0",
+        ["phases.sand.eta_min", "eta_max = 1]"],
+    ),
+    "unknown-regime": (
+        'regime = "submerged"',
+        'regime = "soaked"',
+        ["phases.sand.regime", "['dry', 'submerged', 'wetting']"],
+    ),
+    "viscosity-key": ("m_s = 50.0", "m_s = 50.0\neta = 1.0", ["unknown key 'phases.sand.eta'"]),
+    "wet-grains-without-water": (
+        'water_phase = "water"\n',
+        "",
+        ["tiers.smoke", "regime_sand = 'submerged'", "physics.water_phase"],
+    ),
+    "water-phase-not-newtonian": (
+        'water_phase = "water"',
+        'water_phase = "sand"',
+        ["physics.water_phase", "['water']", "'sand'"],
+    ),
+    "unknown-shifting": (
+        'shifting = "two_step"',
+        'shifting = "three_step"',
+        ["physics.shifting", "'two_step'"],
+    ),
+    "negative-friction": (
+        "friction_mu_w = 0.05",
+        "friction_mu_w = -0.05",
+        ["physics.friction_mu_w", ">= 0"],
+    ),
+    "friction_d-above-1": (
+        "friction_d = 0.4",
+        "friction_d = 1.5",
+        ["physics.friction_d", "[0, 1]"],
+    ),
+    "colliding-parameters": (
+        "[regions.sand]",
+        '[phases.max_sand]\nmodel = "newtonian"\nrho0 = 1000.0\neta = 1.0\n\n[regions.sand]',
+        ["phases.max_sand.eta", "phases.sand.eta_max", "'eta_max_sand'"],
+    ),
+}
+# The same for the rigid catalogue case (rigid_block_incline.toml): its phase, its region and
+# the body series.
+MALFORMED_RIGID = {
+    "missing-density": (
+        "density = 2000.0\n",
+        "",
+        ["missing required key 'phases.block.density'", "kg/m^3"],
+    ),
+    "unknown-motion": (
+        'motion = "slide"',
+        'motion = "roll"',
+        ["phases.block.motion", "['planar', 'slide']", "'roll'"],
+    ),
+    "slide-without-direction": (
+        "direction = [4.0, -3.0]\n",
+        "",
+        ["missing required key 'phases.block.direction'", "[x, y]"],
+    ),
+    "zero-direction": (
+        "direction = [4.0, -3.0]",
+        "direction = [0.0, 0.0]",
+        ["phases.block.direction", "non-zero"],
+    ),
+    "negative-mu": ("mu = 0.25", "mu = -0.25", ["phases.block.mu", ">= 0"]),
+    "zero-stop-travel": (
+        "direction = [4.0, -3.0]",
+        "direction = [4.0, -3.0]\nstop_travel = 0.0",
+        ["phases.block.stop_travel", "> 0 (m)"],
+    ),
+    "body-initial-state": (
+        'phase = "block"',
+        'phase = "block"\ninitial_state = "rest"',
+        ["regions.block.initial_state", "rigid phase"],
+    ),
+    "body-outside-domain": (
+        "[0.4, 2.7], [0.72",
+        "[-0.4, 2.7], [0.72",
+        ["regions.block.polygon", "inside the domain"],
+    ),
+    "series-unknown-body": (
+        'body = "block"',
+        'body = "brick"',
+        ["outputs.body_series.S.body", "['block']", "'brick'"],
+    ),
+    "series-unknown-quantity": (
+        'quantity = "displacement"',
+        'quantity = "travel"',
+        ["outputs.body_series.S.quantity", "'displacement'", "'speed'"],
+    ),
+    "series-unknown-key": (
+        'quantity = "speed"',
+        'quantity = "speed"\nunits = "m/s"',
+        ["unknown key 'outputs.body_series.U.units'", "body, quantity"],
+    ),
+    "series-named-like-nothing": (
+        'series = "S"',
+        'series = "s"',
+        ["metrics[0].series", "['S', 'U']"],
+    ),
+    "variant-unknown-motion": (
+        'motion_block = "planar"',
+        'motion_block = "planer"',
+        ["variants.planar", "motion_block (phases.block.motion)", "['slide', 'planar']"],
+    ),
 }
 
 
-@pytest.mark.parametrize("variant", MALFORMED)
-def test_malformed_file_names_file_key_and_expectation(variant, tmp_path):
-    old, new, needles = MALFORMED[variant]
-    text = CASE_FILE.read_text()
-    assert text.count(old) >= 1
-    bad = tmp_path / f"bad_{variant.replace('-', '_')}.toml"
-    bad.write_text(text.replace(old, new, 1))
-    shutil.copy(DATA / "water_column_p1.csv", tmp_path)
+@pytest.mark.parametrize(
+    ("base", "variant"),
+    [(CASE_FILE, v) for v in MALFORMED]
+    + [(GRANULAR_FILE, v) for v in MALFORMED_GRANULAR]
+    + [(RIGID_FILE, v) for v in MALFORMED_RIGID],
+)
+def test_malformed_file_names_file_key_and_expectation(base, variant, tmp_path):
+    table = {CASE_FILE: MALFORMED, GRANULAR_FILE: MALFORMED_GRANULAR, RIGID_FILE: MALFORMED_RIGID}
+    old, new, needles = table[base][variant]
+    bad = edited(tmp_path, base, old, new, f"bad_{variant.replace('-', '_')}.toml")
     with pytest.raises(CaseFileError) as info:
         load_case_file(bad)
     message = str(info.value)
