@@ -66,6 +66,19 @@ ACCURACY: dict[str, tuple[str, float, str]] = {
     "taylor-green": ("u_l2_rel_t0.1", 0.03, "L2 velocity error at t = 0.1 s"),
     "standing-wave": ("omega_relerr", 0.05, "relative error of the angular frequency"),
     "slope-basin": ("p_relerr_mean_Pmid", 0.03, "mean relative error at the mid-depth probe"),
+    # Grilli at the smoke tier, to 0.2 s: NRMSE_range 0.153 at 0.17 s with the default settings
+    # (0.118-0.20 over the smoke sensitivity set of the report); 0.25 sits above that spread.
+    "grilli-submerged": ("nrmse_range_t0.17", 0.25, "profile NRMSE_range at 0.17 s (data)"),
+    # No data for these: the weakly compressible model's own validity, |rho/rho0 - 1| <= 3 %
+    # (SPEC §1.4 sizes c0 for about 1 %); their default smoke points measure 0.15 % (dry slide),
+    # 1.0 % (wedge) and the wedge at half its c0 3.7 %.
+    "tajnesaei-dry": ("max_density_deviation", 0.03, "largest |rho/rho0 - 1| (WCSPH validity)"),
+    "viroulet-subaerial": (
+        "max_density_deviation",
+        0.03,
+        "largest |rho/rho0 - 1| (WCSPH validity)",
+    ),
+    "heinrich-wedge": ("max_density_deviation", 0.03, "largest |rho/rho0 - 1| (WCSPH validity)"),
 }
 
 # The settings every point of a case's sweep starts from (a grid key overrides them). The
@@ -73,6 +86,12 @@ ACCURACY: dict[str, tuple[str, float, str]] = {
 # effect of the swept setting.
 DEFAULT_BASE_SETS: dict[str, dict[str, str]] = {
     "stratified-column": {"initial_state": "hydrostatic"},
+    # short runs: the instabilities the grids look for show within tens of steps, and the
+    # Grilli metric needs the 0.17 s profile
+    "grilli-submerged": {"t_end": "0.2"},
+    "viroulet-subaerial": {"t_end": "0.2"},
+    "tajnesaei-dry": {"t_end": "0.1"},
+    "heinrich-wedge": {"t_end": "0.3"},
 }
 
 _FORMS = [form for form in DIFFUSION_FORMS if form != "none"]
@@ -110,6 +129,39 @@ DEFAULT_GRIDS: dict[str, dict[str, dict[str, list[str]]]] = {
     "slope-basin": {
         "cfl": {"cfl": ["0.5", "1.25", "2.0", "2.5", "3.0"]},
         "slope": {"slope_deg": ["35", "45"]},
+    },
+    # Granular slides: the explicit viscous step sets dt at the smoke cap, so the cfl grid uses
+    # RKL2 (acoustic dt) to reach the acoustic limit; at large caps only RKL2 is affordable
+    # (the explicit step shrinks as 1/eta_max: 3e-8 s for the dry slide at 1e5 Pa s).
+    "tajnesaei-dry": {
+        "cfl": {"cfl": ["0.5", "1.25", "2.0", "2.5", "3.0"], "viscous_integrator": ["rkl2"]},
+        "c0": {"c0": ["10", "20", "40", "80"]},
+        "eta_max_x_m": {
+            "eta_max": ["10", "1000", "100000"],
+            "m": ["1", "100", "10000"],
+            "viscous_integrator": ["rkl2"],
+        },
+        "dx": {"dx": ["0.008", "0.004", "0.002"]},
+    },
+    "grilli-submerged": {
+        "cfl": {"cfl": ["0.5", "1.25", "2.5", "3.0"], "viscous_integrator": ["rkl2"]},
+        "c0": {"c0": ["10", "20", "40", "80"]},
+        "eta_max": {"eta_max": ["10", "1000", "100000"], "viscous_integrator": ["rkl2"]},
+        "m": {"m": ["1", "100", "10000"], "viscous_integrator": ["rkl2"]},
+        "dx": {"dx": ["0.016", "0.008"]},
+    },
+    "viroulet-subaerial": {
+        "cfl": {"cfl": ["0.5", "1.25", "2.5", "3.0"], "viscous_integrator": ["rkl2"]},
+        "c0": {"c0": ["12.5", "25", "50", "100"]},
+        "eta_max": {"eta_max": ["10", "1000", "100000"], "viscous_integrator": ["rkl2"]},
+        "dx": {"dx": ["0.016", "0.008"]},
+    },
+    # The wedge: water and a rigid body (no granular phase), acoustic dt.
+    "heinrich-wedge": {
+        "cfl": {"cfl": ["0.5", "1.25", "2.5", "3.0"]},
+        "c0": {"c0": ["20", "40", "80", "160"]},
+        "density_ratio": {"rho_body": ["1000", "2000", "4000"]},
+        "dx": {"dx": ["0.08", "0.04", "0.02"]},
     },
 }
 

@@ -221,3 +221,35 @@ def test_every_default_grid_resolves_and_has_an_accuracy_bound(name):
         for key, values in grid.items():
             for value in values:
                 case.resolve("smoke", sets={**DEFAULT_BASE_SETS.get(name, {}), key: value})
+
+
+@pytest.fixture(scope="module")
+def slide_points(runs):
+    # the dry slide's default base (0.1 s) and RKL2, as its default cfl grid runs them
+    found = sweep_grids(
+        get_case("tajnesaei-dry"),
+        {"cfl": {"cfl": ["1.25", "3.0"], "viscous_integrator": ["rkl2"]}},
+        runs_dir=runs,
+    )
+    return {p.label: p for p in found}
+
+
+def test_granular_slide_at_the_paper_cfl_is_stable_and_accurate(slide_points):
+    # measured |rho/rho0 - 1| = 0.15 % against the 3 % WCSPH-validity bound
+    p = slide_points["cfl=1.25, viscous_integrator=rkl2"]
+    assert p.classification == STABLE_ACCURATE and p.error < 0.01
+
+
+def test_granular_slide_beyond_the_rk4_limit_stops_with_a_named_quantity(slide_points):
+    # cfl 3.0 is above the linear RK4 acoustic limit (2.49 for h/dx = 2): stopped in ~10 steps
+    p = slide_points["cfl=3.0, viscous_integrator=rkl2"]
+    assert p.classification == UNSTABLE
+    assert p.quantity and p.t_fail < 0.01
+    assert "at particle" in p.message
+
+
+def test_wedge_beyond_the_rk4_limit_runs_on_but_is_flagged_inaccurate(runs):
+    # The wedge does not blow up at cfl 3.0 within 0.3 s, but its density deviation reaches
+    # 5.1 % (1.0 % at the paper's cfl 1.25): the map shows it as stable-inaccurate, not silent.
+    (p,) = sweep_grids(get_case("heinrich-wedge"), {"cfl": {"cfl": ["3.0"]}}, runs_dir=runs)
+    assert p.classification == STABLE_INACCURATE and p.error > 0.03
