@@ -6,6 +6,7 @@ import argparse
 import os
 import sys
 from collections import Counter
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
@@ -14,7 +15,13 @@ from cases.case import Case, CaseError
 from cases.convergence import converge, format_study
 from cases.declarative import load_case_file
 from cases.gate import DEFAULT_SELF_REFERENCE, DEFAULT_THRESHOLDS, main_check
-from cases.harness import DEFAULT_RUNS, run_case, variant_tag
+from cases.harness import (
+    CHECKPOINT_FILE,
+    DEFAULT_CHECKPOINT_EVERY_S,
+    DEFAULT_RUNS,
+    run_case,
+    variant_tag,
+)
 from cases.registry import CATALOGUE, get_case
 from cases.show import draw_setup
 from cases.stability import (
@@ -23,6 +30,7 @@ from cases.stability import (
     cmd_stability,
     sweep_grids,
 )
+from cases.trade import add_trade_parser, cmd_trade
 from reports.store import record_result
 from solver.config import ConfigError
 
@@ -92,15 +100,23 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.out
         else DEFAULT_RUNS / case.name / args.tier / variant_tag(case, params, args.tier)
     )
-    result = run_case(
-        case,
-        params,
-        out,
-        tier=args.tier,
-        force=args.force,
-        progress=not args.quiet,
-        vtk_every=args.vtk,
-    )
+    try:
+        result = run_case(
+            case,
+            params,
+            out,
+            tier=args.tier,
+            force=args.force,
+            progress=not args.quiet,
+            vtk_every=args.vtk,
+            resume=args.resume,
+            checkpoint_every_s=args.checkpoint_every,
+        )
+    except KeyboardInterrupt:
+        ckpt = out / CHECKPOINT_FILE
+        hint = f"; --resume continues from {ckpt}" if ckpt.exists() else ""
+        print(f"landslide-vv run: interrupted{hint}", file=sys.stderr)
+        return 130
     record_result(result, args.history)
     _print_result(result, out)
     return 3 if result["status"] == "unstable" else 0
@@ -116,14 +132,50 @@ def _validate_task(
     force: bool,
     progress: bool,
     threads: int,
+    resume: bool = False,
+    checkpoint_every_s: float = DEFAULT_CHECKPOINT_EVERY_S,
 ) -> dict:
-    """One run of the validation matrix (a module-level function, so workers can pickle it)."""
+    """One run of the validation matrix (a module-level function, so workers can pickle it).
+
+    ``threads`` caps the numba threads at the worker's ``NUMBA_NUM_THREADS``; 0 takes them all."""
     import numba
 
-    numba.set_num_threads(max(1, min(threads, numba.config.NUMBA_NUM_THREADS)))
+    most = numba.config.NUMBA_NUM_THREADS
+    numba.set_num_threads(min(threads, most) if threads > 0 else most)
     case = _load(name, case_file)
     params = case.resolve(tier, dx=dx, sets=sets)
-    return run_case(case, params, Path(out), tier=tier, force=force, progress=progress)
+    return run_case(
+        case,
+        params,
+        Path(out),
+        tier=tier,
+        force=force,
+        progress=progress,
+        resume=resume,
+        checkpoint_every_s=checkpoint_every_s,
+    )
+
+
+def _run_on_dask(address: str, calls: list[tuple], report: Callable[[dict], None]) -> None:
+    """Submit the validation tasks to the Dask cluster at ``address``; results come back to
+    this process, which alone records them (the workers only write their run folders)."""
+    try:
+        import distributed
+    except ImportError as err:
+        raise CaseError(
+            "--scheduler needs dask.distributed, which is not installed (pip install distributed)"
+        ) from err
+    try:
+        # waits up to dask's distributed.comm.timeouts.connect (30 s unless configured)
+        client = distributed.Client(address)
+    except (OSError, TimeoutError, ValueError) as err:
+        raise CaseError(f"--scheduler {address!r}: no Dask scheduler answers ({err})") from err
+    with client:
+        # pure=False: a run is not a pure function of its arguments (it reads and writes its
+        # folder), so identical calls are not deduplicated
+        futures = [client.submit(_validate_task, *c, pure=False) for c in calls]
+        for fut in distributed.as_completed(futures):
+            report(fut.result())
 
 
 def cmd_validate(args: argparse.Namespace) -> int:
@@ -148,7 +200,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
                 (name, {}, dx, runs / name / f"converge-{args.tier}" / "default" / f"dx={dx:g}")
             )
     jobs = max(1, min(args.jobs, len(tasks)))
-    threads = max(1, (os.cpu_count() or 1) // jobs)
+    # on a cluster a task uses all of its worker's numba threads (0), set by NUMBA_NUM_THREADS
+    threads = 0 if args.scheduler else max(1, (os.cpu_count() or 1) // jobs)
     n_unstable = 0
 
     def report(result: dict) -> None:
@@ -170,12 +223,16 @@ def cmd_validate(args: argparse.Namespace) -> int:
             dx,
             str(o),
             args.force,
-            not args.quiet and jobs == 1,
+            not args.quiet and jobs == 1 and not args.scheduler,
             threads,
+            args.resume,
+            args.checkpoint_every,
         )
         for n, s, dx, o in tasks
     ]
-    if jobs == 1:
+    if args.scheduler:
+        _run_on_dask(args.scheduler, calls, report)
+    elif jobs == 1:
         for call in calls:
             report(_validate_task(*call))
     else:
@@ -208,11 +265,19 @@ def cmd_validate(args: argparse.Namespace) -> int:
                 )
     if not args.no_report:
         from reports.build import build_site
+        from reports.recorded import RECORDED
 
-        index = build_site(runs, Path(args.site), Path(args.history) if args.history else None)
+        index = build_site(
+            runs, Path(args.site), Path(args.history) if args.history else None, RECORDED
+        )
         print(f"report: {index}")
+    where = (
+        f"on the Dask cluster at {args.scheduler}"
+        if args.scheduler
+        else f"with {jobs} worker(s) x {threads} thread(s)"
+    )
     print(
-        f"validate: done, {len(tasks)} run(s) with {jobs} worker(s) x {threads} thread(s); "
+        f"validate: done, {len(tasks)} run(s) {where}; "
         f"{n_unstable} stopped by their stability checks, as recorded in their results"
     )
     return 0
@@ -220,9 +285,10 @@ def cmd_validate(args: argparse.Namespace) -> int:
 
 def cmd_report(args: argparse.Namespace) -> int:
     from reports.build import build_site
+    from reports.recorded import RECORDED
 
     history = Path(args.history) if args.history else None
-    print(build_site(Path(args.runs), Path(args.site), history))
+    print(build_site(Path(args.runs), Path(args.site), history, RECORDED))
     return 0
 
 
@@ -263,6 +329,32 @@ def cmd_check(args: argparse.Namespace) -> int:
     )
 
 
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not (value >= 0.0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"expects seconds >= 0 (0: never), got {text!r}")
+    return value
+
+
+def _add_checkpoint_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue an unfinished run from its checkpoint.npz (same inputs only)",
+    )
+    parser.add_argument(
+        "--checkpoint-every",
+        type=_seconds,
+        default=DEFAULT_CHECKPOINT_EVERY_S,
+        metavar="S",
+        help=f"write checkpoint.npz every S wall seconds (default {DEFAULT_CHECKPOINT_EVERY_S:g}"
+        ", 0: never)",
+    )
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="landslide-vv", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
@@ -281,6 +373,7 @@ def main(argv: list[str] | None = None) -> int:
     r.add_argument("--quiet", action="store_true")
     r.add_argument("--history", help="result store (default reports/history.sqlite)")
     r.add_argument("--vtk", type=float, metavar="DT", help="also write VTK snapshots every DT s")
+    _add_checkpoint_arguments(r)
     sh = sub.add_parser("show", help="draw the initial set-up of a case (PNG)")
     sh.add_argument("case")
     sh.add_argument("--tier", default="smoke")
@@ -307,6 +400,13 @@ def main(argv: list[str] | None = None) -> int:
         default=os.cpu_count() or 1,
         help="worker processes (numba threads per worker = cores / jobs)",
     )
+    v.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the tasks on this dask.distributed scheduler (e.g. tcp://host:8786) instead "
+        "of local processes; the workers must see the same --runs folder",
+    )
+    _add_checkpoint_arguments(v)
     cv = sub.add_parser("converge", help="run a case at several dx and fit the observed order")
     cv.add_argument("case")
     cv.add_argument("--dx", type=float, nargs="+", required=True)
@@ -346,6 +446,7 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--runs", help="first record every result.json below this folder")
     c.add_argument("--all", action="store_true", help="list passing checks too")
     add_stability_parser(sub)
+    add_trade_parser(sub)
     args = ap.parse_args(argv)
     handlers = {
         "list": cmd_list,
@@ -356,6 +457,7 @@ def main(argv: list[str] | None = None) -> int:
         "converge": cmd_converge,
         "show": cmd_show,
         "stability": cmd_stability,
+        "trade": cmd_trade,
     }
     try:
         return handlers[args.command](args)

@@ -2,7 +2,9 @@
 
 ``run_case`` is the one path from parameters to files: build the scene, simulate with the
 case's observers, evaluate metrics (also for a run that its checks stopped), write everything.
-A run directory whose recorded input hash matches is not recomputed unless ``force``.
+A run directory whose recorded input hash matches is not recomputed unless ``force``. While it
+runs, a run keeps ``checkpoint.npz`` in its directory (tagged with its input hash), from which
+``resume`` continues an interrupted run; the checkpoint goes once ``result.json`` is written.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import os
 import platform
 import socket
 import subprocess
+import sys
 import tempfile
 import time
 from collections.abc import Mapping
@@ -23,13 +26,26 @@ from typing import Any
 import numpy as np
 
 import solver
-from cases.case import Case
+from cases.case import Case, CaseError
 from cases.vtk import VtkSnapshots
 from solver.diagnostics import SimulationError
-from solver.simulation import RunSummary, simulate
+from solver.simulation import (
+    Checkpoint,
+    CheckpointError,
+    Checkpointing,
+    Observer,
+    RunSummary,
+    Scene,
+    read_checkpoint,
+    simulate,
+)
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 DEFAULT_RUNS = REPO_ROOT / "reports" / "runs"
+CHECKPOINT_FILE = "checkpoint.npz"
+# Wall seconds between checkpoints: a killed run loses at most this much, and writing one costs
+# a fraction of a second even for the largest catalogue runs.
+DEFAULT_CHECKPOINT_EVERY_S = 120.0
 
 
 def git_commit() -> str:
@@ -104,6 +120,45 @@ def _write_csv_atomic(path: Path, frame: Any) -> None:
     os.replace(tmp, path)
 
 
+def _discard(path: Path, err: CheckpointError) -> None:
+    print(f"warning: {err}; discarded, the run starts over", file=sys.stderr, flush=True)
+    path.unlink(missing_ok=True)
+
+
+def _simulate(
+    case: Case,
+    params: Mapping[str, Any],
+    out_dir: Path,
+    progress: bool,
+    vtk_every: float | None,
+    checkpointing: Checkpointing | None,
+    saved: Checkpoint | None,
+) -> tuple[Scene, list[Observer], RunSummary, str | None]:
+    """Build the scene and observers and simulate, from ``saved`` if given; returns the scene,
+    the case's observers, the summary and the failure message of a run its checks stopped."""
+    scene = case.build(params)
+    observers = case.observers(params, scene)
+    n_fluid, n_ghost = scene.particles.n_fluid, len(scene.particles) - scene.particles.n_fluid
+    extra = []
+    if vtk_every:
+        n = int(np.floor(params["t_end"] / vtk_every + 1e-9))
+        extra.append(VtkSnapshots(np.arange(n + 1) * vtk_every, out_dir / "vtk"))
+    try:
+        summary = simulate(
+            scene,
+            params["t_end"],
+            [*observers, *extra],
+            progress=progress,
+            checkpointing=checkpointing,
+            resume_from=saved,
+        )
+    except SimulationError as err:
+        if not isinstance(err.summary, RunSummary):
+            err.summary = RunSummary(n_fluid_initial=n_fluid, n_ghost=n_ghost)
+        return scene, observers, err.summary, str(err)
+    return scene, observers, summary, None
+
+
 def run_case(
     case: Case,
     params: Mapping[str, Any],
@@ -113,10 +168,16 @@ def run_case(
     force: bool = False,
     progress: bool = True,
     vtk_every: float | None = None,
+    resume: bool = False,
+    checkpoint_every_s: float = DEFAULT_CHECKPOINT_EVERY_S,
 ) -> dict[str, Any]:
     """Run (or reuse) one case run; returns the content of its ``result.json``.
 
-    ``vtk_every`` (seconds) also writes particle snapshots as VTK under ``out_dir/vtk``.
+    ``vtk_every`` (seconds) also writes particle snapshots as VTK under ``out_dir/vtk``. The run
+    writes ``out_dir/checkpoint.npz`` every ``checkpoint_every_s`` wall seconds (0: never);
+    with ``resume`` it continues from that checkpoint when it was written for the same inputs,
+    with the same result as an uninterrupted run. A checkpoint of other inputs, or one that is
+    unreadable, is discarded with a warning and the run starts over.
     """
     out_dir = Path(out_dir)
     digest = input_hash(case, params)
@@ -125,23 +186,33 @@ def run_case(
         old = json.loads(result_path.read_text())
         if old.get("input_hash") == digest:
             return old
+    if not (np.isfinite(checkpoint_every_s) and checkpoint_every_s >= 0.0):
+        raise CaseError(f"checkpoint_every_s must be >= 0 s (0: never), got {checkpoint_every_s}")
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     t0 = time.perf_counter()
-    scene = case.build(params)
-    observers = case.observers(params, scene)
-    n_particles = scene.particles.n_fluid
-    n_ghost = len(scene.particles) - n_particles
-    failure: str | None = None
+    ckpt_path = out_dir / CHECKPOINT_FILE
+    checkpointing = None
+    if checkpoint_every_s > 0.0:
+        out_dir.mkdir(parents=True, exist_ok=True)
+        checkpointing = Checkpointing(str(ckpt_path), checkpoint_every_s, tag=digest)
+    saved = None
+    if resume and ckpt_path.exists():
+        try:
+            saved = read_checkpoint(ckpt_path, tag=digest)
+        except CheckpointError as err:
+            _discard(ckpt_path, err)
+    run = (case, params, out_dir, progress, vtk_every, checkpointing)
     try:
-        extra = []
-        if vtk_every:
-            n = int(np.floor(params["t_end"] / vtk_every + 1e-9))
-            extra.append(VtkSnapshots(np.arange(n + 1) * vtk_every, out_dir / "vtk"))
-        summary = simulate(scene, params["t_end"], [*observers, *extra], progress=progress)
-    except SimulationError as err:
-        summary = err.summary if isinstance(err.summary, RunSummary) else RunSummary()
-        failure = str(err)
+        scene, observers, summary, failure = _simulate(*run, saved)
+    except CheckpointError as err:
+        if saved is None:
+            raise
+        # same inputs, other observers: the case code and --vtk are not in the input hash
+        _discard(ckpt_path, err)
+        saved = None
+        scene, observers, summary, failure = _simulate(*run, None)
     wall = time.perf_counter() - t0
+    n_particles, n_ghost = summary.n_fluid_initial, summary.n_ghost
     output = case.evaluate(params, scene, observers, summary)
     out_dir.mkdir(parents=True, exist_ok=True)
     files = {}
@@ -179,6 +250,7 @@ def run_case(
         "git_commit": git_commit(),
         "input_hash": digest,
         "started_utc": started,
+        "resumed_at_t": saved.t if saved is not None else None,
         "machine": {
             "host": socket.gethostname(),
             "platform": platform.platform(),
@@ -186,4 +258,5 @@ def run_case(
         },
     }
     write_json_atomic(result_path, result)
+    ckpt_path.unlink(missing_ok=True)
     return result

@@ -8,17 +8,18 @@ weights, so that the metric compares solver and reference sampled identically (S
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from typing import Any
 
 import numpy as np
 import pandas as pd
 
 from solver.interpolation import apply_weights, shepard_weights, surface_height
-from solver.simulation import ParticleView
+from solver.simulation import Observer, ParticleView
 
 ExactField = Callable[[np.ndarray], np.ndarray]
 
 
-class PressureProbes:
+class PressureProbes(Observer):
     """Pressure at named points, at ``times``, with the identically sampled reference."""
 
     def __init__(
@@ -43,6 +44,18 @@ class PressureProbes:
             exact = self.exact(np.column_stack([view.x, view.y]))
             self.p_ref.append(apply_weights(weights, exact))
 
+    def state(self) -> dict[str, Any]:
+        k = len(self.names)
+        return {
+            "t": np.array(self.t, dtype=float),
+            "p": np.array(self.p, dtype=float).reshape(len(self.p), k),
+            "p_ref": np.array(self.p_ref, dtype=float).reshape(len(self.p_ref), k),
+        }
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        self.t = [float(t) for t in state["t"]]
+        self.p, self.p_ref = list(state["p"]), list(state["p_ref"])
+
     def frame(self) -> pd.DataFrame:
         """Columns ``t_s``, ``p_<probe>_pa`` and, with a reference, ``p_ref_<probe>_pa``."""
         data: dict[str, np.ndarray] = {"t_s": np.array(self.t)}
@@ -56,7 +69,7 @@ class PressureProbes:
         return pd.DataFrame(data)
 
 
-class Snapshots:
+class Snapshots(Observer):
     """Every fluid particle's position, velocity, density, pressure, phase, viscosity and
     effective pressure at ``times``."""
 
@@ -84,8 +97,27 @@ class Snapshots:
     def last(self) -> pd.DataFrame | None:
         return self.frames[max(self.frames)] if self.frames else None
 
+    def state(self) -> dict[str, Any]:
+        # the frames stacked, column by column (each keeps its dtype), with their lengths
+        frames = list(self.frames.values())
+        columns = list(frames[0].columns) if frames else []
+        out: dict[str, Any] = {
+            "t": np.array(list(self.frames), dtype=float),
+            "rows": np.array([len(f) for f in frames], dtype=np.int64),
+            "columns": columns,
+        }
+        out.update({f"col.{c}": np.concatenate([f[c].to_numpy() for f in frames]) for c in columns})
+        return out
 
-class WaveGauges:
+    def restore(self, state: Mapping[str, Any]) -> None:
+        ends = np.cumsum(state["rows"])
+        self.frames = {
+            float(t): pd.DataFrame({c: state[f"col.{c}"][end - n : end] for c in state["columns"]})
+            for t, n, end in zip(state["t"], state["rows"], ends, strict=True)
+        }
+
+
+class WaveGauges(Observer):
     """Free-surface elevation ``eta = y(sum W V = 1/2) - still_level`` at gauge positions.
 
     One implementation for every case with a water surface (SPEC §5.0): the kernel sum over
@@ -125,6 +157,14 @@ class WaveGauges:
             ]
         )
 
+    def state(self) -> dict[str, Any]:
+        eta = np.array(self.eta, dtype=float).reshape(len(self.t), len(self.names))
+        return {"t": np.array(self.t, dtype=float), "eta": eta}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        self.t = [float(t) for t in state["t"]]
+        self.eta = [[float(e) for e in row] for row in state["eta"]]
+
     def frame(self) -> pd.DataFrame:
         """Columns ``t_s`` and ``eta_<gauge>_m``."""
         eta = np.array(self.eta, dtype=float).reshape(len(self.t), len(self.names))
@@ -133,7 +173,7 @@ class WaveGauges:
         return pd.DataFrame(data)
 
 
-class ModeAmplitude:
+class ModeAmplitude(Observer):
     """Lagrangian amplitude of one horizontal mode of the vertical displacement.
 
     ``A(t) = sum_j m_j (y_j(t) - y_j(0)) cos(k x_j(0)) / sum_j m_j cos^2(k x_j(0))``: in the
@@ -161,11 +201,26 @@ class ModeAmplitude:
             float(np.sum(m * (cur["y"].to_numpy() - ref["y0"].to_numpy()) * c) / np.sum(m * c * c))
         )
 
+    def state(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"t": np.array(self.t, dtype=float), "a": np.array(self.a)}
+        if self._ref is not None:
+            out["ref_ids"] = self._ref.index.to_numpy()
+            out["ref_x0"], out["ref_y0"] = self._ref["x0"].to_numpy(), self._ref["y0"].to_numpy()
+        return out
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        self.t = [float(t) for t in state["t"]]
+        self.a = [float(a) for a in state["a"]]
+        if "ref_ids" in state:
+            self._ref = pd.DataFrame(
+                {"x0": state["ref_x0"], "y0": state["ref_y0"]}, index=state["ref_ids"]
+            )
+
     def frame(self) -> pd.DataFrame:
         return pd.DataFrame({"t_s": self.t, "mode_amplitude_m": self.a})
 
 
-class SlideProfiles:
+class SlideProfiles(Observer):
     """Upper surface Y(x) of the granular mass at ``times`` on vertical lines ``x`` (SPEC §5.0).
 
     The same kernel-sum level 1/2 as the gauges, over the granular phases only; where no grain
@@ -209,6 +264,22 @@ class SlideProfiles:
             [surface_height(xk, x, y, vol, view.h, *self.y_range, self.resolution) for xk in self.x]
         )
         self.profiles[view.t] = np.where(np.isfinite(top) & (top > bed), top, bed)
+
+    def state(self) -> dict[str, Any]:
+        return {
+            "profile_t": np.array(list(self.profiles), dtype=float),
+            "profiles": np.array(list(self.profiles.values()), dtype=float).reshape(
+                len(self.profiles), len(self.x)
+            ),
+            "extent": self.extent,
+        }
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        self.profiles = {
+            float(t): row.copy()
+            for t, row in zip(state["profile_t"], state["profiles"], strict=True)
+        }
+        self.extent = [dict(row) for row in state["extent"]]
 
     def frame(self) -> pd.DataFrame:
         """Columns ``x_m``, ``bed_m`` and ``y_t<T>_m`` per recorded time."""

@@ -141,20 +141,30 @@ DEFAULT_GRIDS: dict[str, dict[str, dict[str, list[str]]]] = {
             "m": ["1", "100", "10000"],
             "viscous_integrator": ["rkl2"],
         },
-        "dx": {"dx": ["0.008", "0.004", "0.002"]},
+        "eta_max_x_dx": {
+            "eta_max": ["10", "1000", "100000"],
+            "dx": ["0.008", "0.004", "0.002"],
+            "viscous_integrator": ["rkl2"],
+        },
     },
     "grilli-submerged": {
         "cfl": {"cfl": ["0.5", "1.25", "2.5", "3.0"], "viscous_integrator": ["rkl2"]},
         "c0": {"c0": ["10", "20", "40", "80"]},
-        "eta_max": {"eta_max": ["10", "1000", "100000"], "viscous_integrator": ["rkl2"]},
+        "eta_max_x_dx": {
+            "eta_max": ["10", "1000", "100000"],
+            "dx": ["0.016", "0.008"],
+            "viscous_integrator": ["rkl2"],
+        },
         "m": {"m": ["1", "100", "10000"], "viscous_integrator": ["rkl2"]},
-        "dx": {"dx": ["0.016", "0.008"]},
     },
     "viroulet-subaerial": {
         "cfl": {"cfl": ["0.5", "1.25", "2.5", "3.0"], "viscous_integrator": ["rkl2"]},
         "c0": {"c0": ["12.5", "25", "50", "100"]},
-        "eta_max": {"eta_max": ["10", "1000", "100000"], "viscous_integrator": ["rkl2"]},
-        "dx": {"dx": ["0.016", "0.008"]},
+        "eta_max_x_dx": {
+            "eta_max": ["10", "1000", "100000"],
+            "dx": ["0.016", "0.008"],
+            "viscous_integrator": ["rkl2"],
+        },
     },
     # The wedge: water and a rigid body (no granular phase), acoustic dt.
     "heinrich-wedge": {

@@ -89,6 +89,30 @@ def _matches(point: Mapping[str, str], reference: Mapping[str, str]) -> bool:
     return all(point.get(k) == v for k, v in reference.items())
 
 
+def resolution_orders(chain: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Observed order of the slide profile under refinement from three or more runs that differ
+    only in dx (coarse to fine): the profile NRMSE between successive resolutions, e_k =
+    |p(dx_k) - p(dx_k+1)|, and the order log(e_k / e_k+1) / log(dx_k / dx_k+1) at every time
+    all runs recorded (the three-grid estimate; it needs no exact solution)."""
+    runs = [p for p in chain if p["status"] == "ok"]
+    if len(runs) < 3:
+        return {}
+    frames = [pd.read_csv(Path(p["run_dir"]) / "profiles.csv") for p in runs]
+    dxs = [p["dx"] for p in runs]
+    diffs = [profile_difference(c, f) for c, f in zip(frames, frames[1:], strict=False)]
+    common = sorted(set.intersection(*(set(d) for d in diffs)))
+    out: dict[str, Any] = {"dx": dxs, "differences": {}, "orders": {}}
+    for name in common:
+        e = [d[name] for d in diffs]
+        t = name.removeprefix("profile_nrmse_vs_ref_")
+        out["differences"][t] = e
+        out["orders"][t] = [
+            math.log(a / b) / math.log(h1 / h2) if a > 0 and b > 0 else math.nan
+            for a, b, h1, h2 in zip(e, e[1:], dxs[1:], dxs[2:], strict=False)
+        ]
+    return out
+
+
 def trade_study(
     case: Case,
     grid: Mapping[str, Sequence[str]],
@@ -163,6 +187,12 @@ def trade_study(
                 path = Path(p["run_dir"]) / "profiles.csv"
                 if p is not ref_point and path.exists():
                     p["metrics"].update(profile_difference(pd.read_csv(path), ref_frame))
+    resolution = {}
+    if reference:
+        chain = sorted(
+            (p for p in points if _matches(p["params"], reference)), key=lambda p: -p["dx"]
+        )
+        resolution = resolution_orders(chain)
     study = {
         "case": case.name,
         "tier": tier,
@@ -173,6 +203,7 @@ def trade_study(
         "reference": {"dx": min(dxs), **reference} if reference else None,
         "reference_run_dir": ref_point["run_dir"] if ref_point else None,
         "points": points,
+        "resolution": resolution,
     }
     write_json_atomic(trade_dir(runs_dir, case.name, tier, name) / "trade.json", study)
     return study

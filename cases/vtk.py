@@ -8,12 +8,14 @@ collection that ParaView opens as a time series.
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
-from solver.simulation import ParticleView
+from solver.simulation import Observer, ParticleView
 
 
 def _data_array(name: str, values: np.ndarray, components: int = 1) -> str:
@@ -48,7 +50,7 @@ def write_vtp(path: Path, view: ParticleView) -> None:
     os.replace(tmp, path)
 
 
-class VtkSnapshots:
+class VtkSnapshots(Observer):
     """Observer writing a ``.vtp`` per sample time and a ``.pvd`` index."""
 
     def __init__(self, times: np.ndarray, directory: Path, prefix: str = "particles") -> None:
@@ -72,3 +74,10 @@ class VtkSnapshots:
         tmp = self.directory / f"{self.prefix}.pvd.tmp"
         tmp.write_text(pvd)
         os.replace(tmp, self.directory / f"{self.prefix}.pvd")
+
+    def state(self) -> dict[str, Any]:
+        # the files are on disk already; a resumed run numbers on and keeps them in the index
+        return {"written": [[t, name] for t, name in self.written]}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        self.written = [(float(t), str(name)) for t, name in state["written"]]

@@ -54,13 +54,21 @@ th{background:#f0f0f0} .unstable{color:#b00} svg{max-width:100%;height:auto}
 """
 
 
-def load_runs(runs_dir: Path) -> list[dict[str, Any]]:
-    """Every ``result.json`` under ``runs_dir`` with its directory recorded as ``_dir``."""
-    runs = []
-    for path in sorted(Path(runs_dir).rglob("result.json")):
-        run = json.loads(path.read_text())
-        run["_dir"] = str(path.parent)
-        runs.append(run)
+def load_runs(runs_dir: Path, recorded_dir: Path | None = None) -> list[dict[str, Any]]:
+    """Every ``result.json`` under ``runs_dir`` with its directory recorded as ``_dir``, then
+    those of ``recorded_dir`` (reports.recorded) that ``runs_dir`` does not hold."""
+    runs, seen = [], set()
+    for root in (runs_dir, recorded_dir):
+        if root is None or not Path(root).exists():
+            continue
+        for path in sorted(Path(root).rglob("result.json")):
+            rel = path.parent.relative_to(root)
+            if rel in seen:
+                continue
+            seen.add(rel)
+            run = json.loads(path.read_text())
+            run["_dir"] = str(path.parent)
+            runs.append(run)
     return runs
 
 
@@ -88,9 +96,15 @@ def _summary_rows(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
-def build_site(runs_dir: Path, site_dir: Path, history_path: Path | None = None) -> Path:
-    """Write ``site_dir/index.html`` and return its path (histories from the result store)."""
-    runs = load_runs(runs_dir)
+def build_site(
+    runs_dir: Path,
+    site_dir: Path,
+    history_path: Path | None = None,
+    recorded_dir: Path | None = None,
+) -> Path:
+    """Write ``site_dir/index.html`` and return its path (histories from the result store; the
+    recorded long runs of ``recorded_dir`` beside those of ``runs_dir``)."""
+    runs = load_runs(runs_dir, recorded_dir)
     # stability sweeps have their own section; kept out of the tiers' matrices
     sweeps = [r for r in runs if stability.is_sweep_run(r)]
     runs = [r for r in runs if not stability.is_sweep_run(r)]
@@ -117,7 +131,7 @@ def build_site(runs_dir: Path, site_dir: Path, history_path: Path | None = None)
     body.append("<h2>Convergence and cost</h2>")
     body.append(convergence.section(runs_dir))
     body.append("<h2>Accuracy against cost by numerical option</h2>")
-    body.append(trade.section(runs_dir))
+    body.append(trade.section(runs_dir, recorded_dir))
     body.append("<h2>History across commits</h2>")
     body.append(history.section(history_path or default_history_path()))
     # The empty icon keeps a browser from asking the server for /favicon.ico, which a site

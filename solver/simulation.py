@@ -3,18 +3,22 @@
 ``simulate(scene, t_end, observers)`` advances a :class:`Scene` and hands read-only
 :class:`ParticleView` snapshots to observers at the times they ask for (the step is shortened to
 land on them). It knows nothing of experiments: probes and metrics are the observers' business.
+
+A checkpoint is data only (an ``.npz`` of numpy arrays with the metadata as JSON inside it), so
+it loads with ``np.load(path, allow_pickle=False)``: reading one never runs code.
 """
 
 from __future__ import annotations
 
+import json
 import os
-import pickle
 import sys
 import time
+import zipfile
 from collections import Counter
-from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
-from typing import Protocol
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import asdict, dataclass, field, fields
+from typing import Any
 
 import numpy as np
 
@@ -29,7 +33,7 @@ from .diagnostics import (
 )
 from .eos import pressure_array
 from .geometry import Wall, segment_table, signed_distance_many
-from .integrator import RK4Integrator
+from .integrator import RK4Integrator, Workspace
 from .particles import KIND_FLUID, ParticleSet
 from .rigid import RigidBodySpec
 from .shifting import ShiftingParameters
@@ -113,12 +117,30 @@ class ParticleView:
         )
 
 
-class Observer(Protocol):
-    """Anything with sorted sample ``times`` that accepts a view at each of them."""
+class Observer:
+    """Base of the observers: sorted sample ``times`` (s) and a call with a view at each.
+
+    A checkpoint carries what an observer recorded through :meth:`state` and :meth:`restore`.
+    The default holds nothing, right for an observer that keeps no records; one that records
+    overrides both. A state maps names to numpy arrays (not of objects) or JSON-able values,
+    so that the checkpoint stays data only.
+    """
 
     times: np.ndarray
 
-    def __call__(self, view: ParticleView) -> None: ...
+    def __call__(self, view: ParticleView) -> None:
+        raise NotImplementedError
+
+    def state(self) -> dict[str, Any]:
+        """What was recorded so far, for a checkpoint."""
+        return {}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        """Take back the records of :meth:`state` (the observer is fresh from its constructor)."""
+        if state:
+            raise CheckpointError(
+                f"{type(self).__name__} keeps no records but the checkpoint holds {sorted(state)}"
+            )
 
 
 @dataclass
@@ -174,12 +196,246 @@ class CoupledEnergyMonitor(EnergyMonitor):
         return super().total(pt) + self.body_energy
 
 
+class CheckpointError(ConfigError):
+    """A checkpoint that cannot resume the run: unreadable, of other inputs or of another scene.
+
+    The message names the file and the problem."""
+
+
+# Bumped whenever the arrays or metadata a checkpoint holds change meaning.
+CHECKPOINT_FORMAT = 1
+
+
 @dataclass(frozen=True)
 class Checkpointing:
-    """Write the whole run state to ``path`` every ``every_s`` wall seconds (atomically)."""
+    """Write the whole run state to ``path`` every ``every_s`` wall seconds (atomically).
+
+    ``tag`` names the run's inputs (the harness puts its input hash there); resuming with a
+    ``checkpointing`` whose tag differs from the checkpoint's is refused.
+    """
 
     path: str
     every_s: float = 300.0
+    tag: str = ""
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """A run state read back from a checkpoint file: its arrays by name and its metadata."""
+
+    path: str
+    arrays: dict[str, np.ndarray]
+    meta: dict[str, Any]
+
+    @property
+    def t(self) -> float:
+        return float(self.meta["t"])
+
+    @property
+    def tag(self) -> str:
+        return str(self.meta["tag"])
+
+
+def read_checkpoint(path: str | os.PathLike[str], tag: str | None = None) -> Checkpoint:
+    """Load a checkpoint without pickle; with ``tag``, refuse one written for other inputs.
+
+    Raises :class:`CheckpointError` naming the file for a missing, corrupt, foreign or
+    mismatched checkpoint.
+    """
+    path = os.fspath(path)
+    try:
+        with np.load(path, allow_pickle=False) as npz:
+            arrays = {name: npz[name] for name in npz.files}
+        meta = json.loads(arrays.pop("meta").tobytes().decode())
+    except FileNotFoundError as err:
+        raise CheckpointError(f"checkpoint {path}: no such file") from err
+    except (OSError, EOFError, KeyError, ValueError, zipfile.BadZipFile) as err:
+        # truncated or overwritten files, pickles (refused), other .npz files
+        raise CheckpointError(
+            f"checkpoint {path} is unreadable (corrupt, or not a checkpoint): {err}"
+        ) from err
+    if not isinstance(meta, dict) or meta.get("format") != CHECKPOINT_FORMAT:
+        found = meta.get("format") if isinstance(meta, dict) else None
+        raise CheckpointError(
+            f"checkpoint {path} has format {found!r}; this solver reads format {CHECKPOINT_FORMAT}"
+        )
+    if tag is not None and meta.get("tag") != tag:
+        raise CheckpointError(
+            f"checkpoint {path} was written for other inputs (tag {meta.get('tag')!r}, "
+            f"this run's is {tag!r})"
+        )
+    return Checkpoint(path, arrays, meta)
+
+
+def _plain(obj: object) -> object:
+    """numpy scalars as Python numbers for JSON (their values round-trip exactly)."""
+    if isinstance(obj, np.generic):
+        return obj.item()
+    raise TypeError(f"{type(obj).__name__} is not JSON-able")
+
+
+def _write_checkpoint(path: str, arrays: Mapping[str, np.ndarray], meta: Mapping) -> None:
+    """One ``.npz`` through a temporary file and a rename: a reader never sees half a file."""
+    blob = np.frombuffer(json.dumps(meta, default=_plain).encode(), dtype=np.uint8)
+    tmp = f"{path}.tmp"
+    with open(tmp, "wb") as fh:
+        np.savez(fh, meta=blob, **arrays)
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+
+
+def _require_state(observers: Sequence[Observer]) -> None:
+    """Before a checkpointed run starts, not at its first checkpoint minutes later."""
+    for o in observers:
+        if not (callable(getattr(o, "state", None)) and callable(getattr(o, "restore", None))):
+            raise ConfigError(
+                f"observer {type(o).__name__} cannot be checkpointed: it has no state() and "
+                "restore() (derive it from solver.simulation.Observer)"
+            )
+
+
+def _observer_states(observers: Sequence[Observer]) -> tuple[dict[str, np.ndarray], list[dict]]:
+    """Arrays (``observer<k>.<name>``) and JSON metadata of every observer's state."""
+    arrays: dict[str, np.ndarray] = {}
+    meta = []
+    for k, o in enumerate(observers):
+        plain = {}
+        for name, value in o.state().items():
+            if isinstance(value, np.ndarray) and not value.dtype.hasobject:
+                arrays[f"observer{k}.{name}"] = value
+                continue
+            try:
+                json.dumps(value, default=_plain)
+            except (TypeError, ValueError) as err:
+                raise ConfigError(
+                    f"observer {type(o).__name__}: state {name!r} is neither a numeric array "
+                    f"nor JSON-able ({err})"
+                ) from err
+            plain[name] = value
+        meta.append({"class": type(o).__name__, "state": plain})
+    return arrays, meta
+
+
+def _checkpoint_payload(
+    integ: RK4Integrator,
+    summary: RunSummary,
+    monitor: CoupledEnergyMonitor,
+    observers: Sequence[Observer],
+    t: float,
+    step: int,
+    penetrated: set[int],
+    tag: str,
+) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+    """Everything the next step reads: particles, the positions the neighbour lists were built
+    at, the scratch arrays (the force limit of a split step reads the last rates), the body
+    states with their body-frame geometry, the energy reference and the records so far."""
+    pt, n = integ.particles, integ.n_owned
+    arrays = {f"particles.{f.name}": getattr(pt, f.name) for f in fields(ParticleSet)}
+    arrays["built.x"], arrays["built.y"] = integ.neighbours.x_built, integ.neighbours.y_built
+    arrays.update({f"work.{f.name}": getattr(integ.work, f.name)[:n] for f in fields(Workspace)})
+    arrays["penetrated"] = np.array(sorted(penetrated), dtype=np.int64)
+    coupler = integ.coupler
+    n_bodies = len(coupler.bodies) if coupler else 0
+    for b in range(n_bodies):
+        arrays[f"body{b}.state"], arrays[f"body{b}.rate"] = coupler.states[b], coupler.rates[b]
+        arrays[f"body{b}.offsets"] = coupler.offsets[b]
+        arrays[f"body{b}.normals"] = coupler.normals[b]
+    obs_arrays, obs_meta = _observer_states(observers)
+    arrays.update(obs_arrays)
+    meta = {
+        "format": CHECKPOINT_FORMAT,
+        "tag": tag,
+        "t": t,
+        "step": step,
+        "n_bodies": n_bodies,
+        "summary": {
+            **{f.name: getattr(summary, f.name) for f in fields(RunSummary)},
+            "events": [asdict(e) for e in summary.events],
+            "limiters": dict(summary.limiters),
+        },
+        "monitor": {"e0": monitor.e0, "scale": monitor.scale, "body_energy": monitor.body_energy},
+        "observers": obs_meta,
+    }
+    return arrays, meta
+
+
+def _check_fits(saved: Checkpoint, scene: Scene, observers: Sequence[Observer]) -> None:
+    """The checkpoint must be of this scene's walls, bodies and observers."""
+    kind = saved.arrays.get("particles.kind")
+    n_ghost = int(np.count_nonzero(kind != KIND_FLUID)) if kind is not None else -1
+    expected = len(scene.particles) - scene.particles.n_fluid
+    names = [o["class"] for o in saved.meta.get("observers", [])]
+    problem = None
+    if n_ghost != expected:
+        problem = f"it has {n_ghost} ghost particles, the scene {expected}"
+    elif saved.meta.get("n_bodies") != len(scene.bodies):
+        problem = f"it has {saved.meta.get('n_bodies')} rigid bodies, the scene {len(scene.bodies)}"
+    elif names != [type(o).__name__ for o in observers]:
+        problem = f"it has observers {names}, the run {[type(o).__name__ for o in observers]}"
+    if problem:
+        raise CheckpointError(f"checkpoint {saved.path} is of another scene: {problem}")
+
+
+def _resume_state(
+    saved: Checkpoint, observers: Sequence[Observer]
+) -> tuple[RunSummary, float, int, set[int], list[np.ndarray], list[np.ndarray]]:
+    """Summary, time, step, penetrated ids and body states and rates of the checkpoint; the
+    observers take back their records."""
+    meta, arrays = saved.meta, saved.arrays
+    try:
+        nb = int(meta["n_bodies"])
+        body_states = [arrays[f"body{b}.state"] for b in range(nb)]
+        body_rates = [arrays[f"body{b}.rate"] for b in range(nb)]
+        for k, (o, om) in enumerate(zip(observers, meta["observers"], strict=True)):
+            prefix = f"observer{k}."
+            arr = {n[len(prefix) :]: a for n, a in arrays.items() if n.startswith(prefix)}
+            o.restore({**om["state"], **arr})
+        s = dict(meta["summary"])
+        s["events"] = [Event(**e) for e in s["events"]]
+        s["limiters"] = Counter(s["limiters"])
+        summary = RunSummary(**s)
+        penetrated = {int(i) for i in arrays["penetrated"]}
+        return summary, float(meta["t"]), int(meta["step"]), penetrated, body_states, body_rates
+    except (KeyError, TypeError, ValueError) as err:
+        raise CheckpointError(f"checkpoint {saved.path} is incomplete: {err!r}") from err
+
+
+def _particles_at_rebin(saved: Checkpoint) -> ParticleSet:
+    """The saved particles, but at the positions their neighbour lists were built at.
+
+    The integrator sorts and bins the particles it is given; at those positions they were
+    already sorted (stable sort: the same order) and the rebuilt lists are the ones the
+    interrupted run was using, so the resumed run repeats its sums in the same order.
+    """
+    a = saved.arrays
+    try:
+        arrays = {f.name: a[f"particles.{f.name}"].copy() for f in fields(ParticleSet)}
+        arrays["x"], arrays["y"] = a["built.x"].copy(), a["built.y"].copy()
+        return ParticleSet(**arrays)
+    except (KeyError, ValueError) as err:
+        raise CheckpointError(f"checkpoint {saved.path}: bad particle arrays: {err}") from err
+
+
+def _resume_integrator(saved: Checkpoint, integ: RK4Integrator) -> None:
+    """Every particle field and scratch array back to its saved value, and the bodies'
+    body-frame geometry (recomputing it from the moved particles would round it off)."""
+    a, pt, n = saved.arrays, integ.particles, integ.n_owned
+    ids = a["particles.ids"]
+    # the saved order, unless a periodic wrap moved a particle into the next cell
+    by_id = np.argsort(ids)
+    here = by_id[np.searchsorted(ids, pt.ids, sorter=by_id)]
+    try:
+        for f in fields(ParticleSet):
+            getattr(pt, f.name)[:] = a[f"particles.{f.name}"][here]
+        for f in fields(Workspace):
+            getattr(integ.work, f.name)[:n] = a[f"work.{f.name}"][here]
+        if integ.coupler is not None:
+            nb = len(integ.coupler.bodies)
+            integ.coupler.offsets = [a[f"body{b}.offsets"].copy() for b in range(nb)]
+            integ.coupler.normals = [a[f"body{b}.normals"].copy() for b in range(nb)]
+    except (KeyError, ValueError) as err:
+        raise CheckpointError(f"checkpoint {saved.path} is incomplete: {err!r}") from err
 
 
 def _sample_times(observers: Sequence[Observer], t_end: float) -> np.ndarray:
@@ -189,13 +445,6 @@ def _sample_times(observers: Sequence[Observer], t_end: float) -> np.ndarray:
     if allt.size == 0 or abs(allt[-1] - t_end) > 1e-12:
         allt = np.append(allt, t_end)
     return allt
-
-
-def _write_atomic(path: str, payload: object) -> None:
-    tmp = f"{path}.tmp"
-    with open(tmp, "wb") as fh:
-        pickle.dump(payload, fh, protocol=pickle.HIGHEST_PROTOCOL)
-    os.replace(tmp, path)
 
 
 class _Progress:
@@ -229,34 +478,41 @@ def simulate(
     *,
     progress: bool = True,
     checkpointing: Checkpointing | None = None,
-    resume_from: str | None = None,
+    resume_from: str | os.PathLike[str] | Checkpoint | None = None,
     on_sample: Callable[[ParticleView], None] | None = None,
 ) -> RunSummary:
     """Advance ``scene`` to ``t_end`` seconds, feeding observers at their sample times.
 
-    Raises :class:`SimulationError` (with ``.summary`` attached) when a check fails.
+    ``resume_from`` (a checkpoint file or one read by :func:`read_checkpoint`) continues a run
+    from its checkpoint: ``scene`` and ``observers`` must be built as for the original run, and
+    the result equals the uninterrupted run's (the same steps in the same order). Raises
+    :class:`CheckpointError` for a checkpoint that does not fit (``scene`` is then untouched,
+    the observers may hold part of its records) and :class:`SimulationError` (with
+    ``.summary`` attached) when a check fails.
     """
     if not (np.isfinite(t_end) and t_end >= 0.0):
         raise ConfigError(f"t_end must be a finite time >= 0 s, got {t_end}")
     observers = list(observers)
-    if resume_from is not None:
-        with open(resume_from, "rb") as fh:
-            saved = pickle.load(fh)
-        # The caller's scene object carries on from the saved particle state, so whoever holds
-        # it sees the resumed run's particles at the end.
-        scene.particles = saved["scene"].particles
-        observers, summary, t, step = (saved[k] for k in ("observers", "summary", "t", "step"))
-        penetrated = saved["penetrated"]
-        body_states, body_rates = saved.get("body_states"), saved.get("body_rates")
+    if checkpointing is not None or resume_from is not None:
+        _require_state(observers)
+    saved = (
+        resume_from
+        if isinstance(resume_from, Checkpoint) or resume_from is None
+        else read_checkpoint(resume_from, checkpointing.tag if checkpointing else None)
+    )
+    if saved is not None:
+        _check_fits(saved, scene, observers)
+        summary, t, step, penetrated, body_states, body_rates = _resume_state(saved, observers)
+        pt0 = _particles_at_rebin(saved)
     else:
         summary = RunSummary(
             n_fluid_initial=scene.particles.n_fluid,
             n_ghost=len(scene.particles) - scene.particles.n_fluid,
         )
         t, step = 0.0, 0
-        penetrated: set[int] = set()
+        penetrated = set()
+        pt0 = scene.particles
         body_states = body_rates = None
-    pt0 = scene.particles
     num, phy = scene.numerics, scene.physics
     integ = RK4Integrator(
         pt0,
@@ -271,6 +527,10 @@ def simulate(
         body_states,
         body_rates,
     )
+    if saved is not None:
+        _resume_integrator(saved, integ)
+        # whoever holds the scene sees the resumed particles, also if the run fails
+        scene.particles = integ.particles
     coupler = integ.coupler
     seg = segment_table(scene.walls)
     times = _sample_times(observers, t_end)
@@ -298,17 +558,21 @@ def simulate(
 
     try:
         check_state(integ.particles, t, step, phy, num)
-        monitor = (
-            saved["monitor"]
-            if resume_from is not None
-            else CoupledEnergyMonitor(
-                integ.particles, phy, num, coupler.energy() if coupler else 0.0
-            )
+        monitor = CoupledEnergyMonitor(
+            integ.particles, phy, num, coupler.energy() if coupler else 0.0
         )
-        k_next = int(np.searchsorted(times, t - 1e-12))
-        if k_next < len(times) and abs(times[k_next] - t) <= 1e-12:
-            sample(t)
-            k_next += 1
+        if saved is not None:
+            # the energy reference is the run's start, not the checkpoint's state
+            mon = saved.meta["monitor"]
+            monitor.e0, monitor.scale = mon["e0"], mon["scale"]
+            monitor.body_energy = mon["body_energy"]
+            # a checkpoint follows the samples of its step: every time up to t is done
+            k_next = int(np.searchsorted(times, t + 1e-12))
+        else:
+            k_next = int(np.searchsorted(times, t - 1e-12))
+            if k_next < len(times) and abs(times[k_next] - t) <= 1e-12:
+                sample(t)
+                k_next += 1
         while k_next < len(times):
             target = times[k_next]
             t_start = t
@@ -404,20 +668,11 @@ def simulate(
             ):
                 summary.t, summary.n_steps = t, step
                 summary.wall_s = time.perf_counter() - wall0
-                scene.particles = integ.particles
-                _write_atomic(
+                _write_checkpoint(
                     checkpointing.path,
-                    {
-                        "scene": scene,
-                        "observers": observers,
-                        "summary": summary,
-                        "t": t,
-                        "step": step,
-                        "penetrated": penetrated,
-                        "monitor": monitor,
-                        "body_states": coupler.states if coupler else None,
-                        "body_rates": coupler.rates if coupler else None,
-                    },
+                    *_checkpoint_payload(
+                        integ, summary, monitor, observers, t, step, penetrated, checkpointing.tag
+                    ),
                 )
                 last_ckpt = time.perf_counter()
     except SimulationError as err:

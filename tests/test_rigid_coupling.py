@@ -218,7 +218,7 @@ def test_checkpoint_resume_carries_the_body_state(tmp_path):
     ck = tmp_path / "run.ckpt"
     simulate(part, 0.04, progress=False, checkpointing=Checkpointing(str(ck), every_s=0.0))
     end = pd.DataFrame(simulate(part, 0.1, resume_from=str(ck), progress=False).bodies).iloc[-1]
-    # same steps from the same state; the rebuilt neighbour list reorders sums: round-off
+    # the first part's last step is cut short to land on 0.04 s: truncation-level differences
     np.testing.assert_allclose(np.sort(ref.particles.y), np.sort(part.particles.y), atol=1e-12)
     assert end.y_m - 0.24 > 0.1 * dx  # the light box rises (measured 7.1 mm by 0.1 s)
     np.testing.assert_allclose(

@@ -96,7 +96,8 @@ def test_checkpoint_resume_reproduces_the_uninterrupted_run(tmp_path):
     assert ck.exists()
     resumed = simulate(part, 0.05, resume_from=str(ck), progress=False)
     assert resumed.t == pytest.approx(0.05)
-    # Same steps from the same state; only the neighbour-list rebuild at resume may reorder
-    # sums, which moves results at round-off level.
+    # The first part's last step is cut short to land on 0.02 s, which the reference's steps
+    # are not: truncation-level differences (a resume within the same run is bit for bit,
+    # tests/test_checkpoint.py).
     a, b = ref.particles, part.particles
     np.testing.assert_allclose(np.sort(a.y), np.sort(b.y), rtol=0, atol=1e-12)

@@ -70,9 +70,15 @@ def _figure(study: dict[str, Any]) -> str:
     return svg(fig)
 
 
-def section(runs_dir: Path) -> str:
-    """All trade studies: a figure and a table of cost and errors per point."""
+def section(runs_dir: Path, recorded_dir: Path | None = None) -> str:
+    """All trade studies (those of ``recorded_dir`` that ``runs_dir`` lacks too): a figure and a
+    table of cost and errors per point."""
     studies = load_studies(runs_dir)
+    if recorded_dir is not None:
+        have = {(s["case"], s["tier"], s["name"]) for s in studies}
+        studies += [
+            s for s in load_studies(recorded_dir) if (s["case"], s["tier"], s["name"]) not in have
+        ]
     if not studies:
         return "<p><em>No trade study recorded yet (landslide-vv trade CASE).</em></p>"
     parts = []
@@ -111,4 +117,27 @@ def section(runs_dir: Path) -> str:
                 }
             )
         parts.append(table(rows, columns=list(dict.fromkeys(k for r in rows for k in r))))
+        res = st.get("resolution") or {}
+        if res.get("orders"):
+            dx = res["dx"]
+            parts.append(
+                "<p>Resolution study of the reference options: profile NRMSE between successive "
+                f"resolutions (dx = {', '.join(f'{d:g}' for d in dx)} m) and the observed order "
+                "(three-grid estimate).</p>"
+            )
+            parts.append(
+                table(
+                    [
+                        {
+                            "profile time": t,
+                            **{
+                                f"|p({a:g}) - p({b:g})|": e
+                                for a, b, e in zip(dx, dx[1:], res["differences"][t], strict=False)
+                            },
+                            "observed order": ", ".join(f"{o:.2f}" for o in res["orders"][t]),
+                        }
+                        for t in res["orders"]
+                    ]
+                )
+            )
     return "".join(parts)
