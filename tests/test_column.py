@@ -139,3 +139,12 @@ def test_two_layer_modes_reduce_to_the_classical_limits():
     assert sum(amps) == pytest.approx(0.01, rel=1e-12)
     surface = sum(a * column.shape(lam, 0.4) for a, lam in zip(amps, column.roots, strict=True))
     assert abs(surface) < 1e-15
+
+
+def test_rayleigh_taylor_rate_is_not_reported_when_the_lattice_seeds_no_mode(tmp_path):
+    # At dx = 0.02 m the 0.01 m seed is half a row: the phase staircase carries no cos mode, and
+    # a fit would only return its start value (the theory); the rate must be NaN instead.
+    params = CASE.resolve("smoke", variant="inverted", sets={"t_end": "0.3"})
+    m = run_case(CASE, params, tmp_path / "rt", tier="smoke", progress=False)["metrics"]
+    assert abs(m["rt_seeded_amplitude_m"]) < 1e-12
+    assert math.isnan(m["rt_growth_rate_per_s"])

@@ -9,11 +9,12 @@ Shepard weights; the incompressible values are reported beside it.
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-from scipy.optimize import curve_fit
+from scipy.optimize import OptimizeWarning, curve_fit
 
 from cases.analytic import TwoLayerModes
 from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
@@ -355,6 +356,11 @@ class StratifiedColumn(Case):
         xc = (cols + 0.5) * dx
         a0 = float(np.sum((height - height.mean()) * np.cos(mode.k * xc)))
         a0 /= float(np.sum(np.cos(mode.k * xc) ** 2))
+        out["rt_seeded_amplitude_m"] = a0
+        # A bump under half a row seeds nothing on the lattice (dx = 0.02 m with the 0.01 m
+        # seed): there is no mode to fit, and a fit would return its start value, the theory.
+        if abs(a0) < 0.25 * params["interface_perturbation"]:
+            return {**out, "rt_growth_rate_per_s": math.nan}
         (lam_rt, lam_wave), amps = modes.roots, modes.seeded_amplitudes(a0)
         w_rt, w_wave = (
             float(np.sum(weight * modes.shape(lam, y0)) / np.sum(weight))
@@ -366,11 +372,12 @@ class StratifiedColumn(Case):
             return amps[0] * w_rt * (np.cosh(s * tt) - 1.0) + wave[sel]
 
         try:
-            (rate,), _ = curve_fit(model, t[sel], a[sel], p0=(linear,))
-        except RuntimeError:
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", OptimizeWarning)
+                (rate,), _ = curve_fit(model, t[sel], a[sel], p0=(linear,))
+        except (RuntimeError, OptimizeWarning):
             rate = math.nan
         exact = amps[0] * w_rt * (modes.time_factor(lam_rt, t) - 1.0) + wave
-        out["rt_seeded_amplitude_m"] = a0
         out["rt_growth_rate_per_s"] = float(abs(rate))
         out["rt_growth_rate_relerr"] = float(abs(abs(rate) / deep - 1.0))
         out["rt_growth_rate_relerr_linear"] = float(abs(abs(rate) / linear - 1.0))
