@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from cases.case import Case, CaseError
-from cases.harness import DEFAULT_RUNS, run_case, variant_tag, write_json_atomic
+from cases.harness import DEFAULT_RUNS, input_hash, run_case, variant_tag, write_json_atomic
 from cases.metrics import nrmse_range
 from cases.registry import get_case
 from cases.stability import grid_points, parse_grid
@@ -125,11 +125,14 @@ def trade_study(
     name: str = "default",
     force: bool = False,
     progress: bool = False,
+    run_missing: bool = True,
 ) -> dict[str, Any]:
     """Run every (dx, grid point) and return (and write) the study.
 
     ``reference`` selects, at the smallest dx, the point every profile is compared with (keys
-    of ``grid`` with one value each); ``None`` means no profile comparison.
+    of ``grid`` with one value each); ``None`` means no profile comparison. With
+    ``run_missing=False`` only points already recorded (same input hash) enter the study, the
+    others are listed as ``not-run``: a costly point can be left out and said so.
     """
     if not dxs:
         raise CaseError("a trade study needs at least one --dx")
@@ -150,6 +153,27 @@ def trade_study(
         out = runs_dir / case.name / tier / variant_tag(case, params, tier)
         if progress:
             print(f"[trade {k}/{len(plan)}] dx={dx:g} {combo}", file=sys.stderr, flush=True)
+        if not run_missing and not _recorded(case, params, out):
+            points.append(
+                {
+                    "dx": dx,
+                    "params": combo,
+                    "run_dir": str(out),
+                    "status": "not-run",
+                    "n_particles": 0,
+                    "n_steps": 0,
+                    "t_end": params["t_end"],
+                    "t_reached": 0.0,
+                    "wall_s": math.nan,
+                    "wall_s_per_simulated_s": math.nan,
+                    "particle_steps": 0.0,
+                    "dominant_limiter": "",
+                    "metrics": {},
+                    "solver_fingerprint": "",
+                    "git_commit": "",
+                }
+            )
+            continue
         result = run_case(case, params, out, tier=tier, force=force, progress=progress)
         t_reached = float(result.get("t_reached") or 0.0)
         limiters = result.get("dt_limiters") or {}
@@ -185,7 +209,7 @@ def trade_study(
             ref_frame = pd.read_csv(ref_profiles)
             for p in points:
                 path = Path(p["run_dir"]) / "profiles.csv"
-                if p is not ref_point and path.exists():
+                if p is not ref_point and p["status"] != "not-run" and path.exists():
                     p["metrics"].update(profile_difference(pd.read_csv(path), ref_frame))
     resolution = {}
     if reference:
@@ -207,6 +231,13 @@ def trade_study(
     }
     write_json_atomic(trade_dir(runs_dir, case.name, tier, name) / "trade.json", study)
     return study
+
+
+def _recorded(case: Case, params: Mapping[str, Any], out: Path) -> bool:
+    path = out / "result.json"
+    return path.exists() and json.loads(path.read_text()).get("input_hash") == input_hash(
+        case, params
+    )
 
 
 def trade_dir(runs_dir: str | Path, case_name: str, tier: str, name: str = "default") -> Path:
@@ -262,6 +293,11 @@ def add_trade_parser(subparsers: Any) -> argparse.ArgumentParser:
     p.add_argument("--name", default="default")
     p.add_argument("--runs", default=str(DEFAULT_RUNS))
     p.add_argument("--force", action="store_true", help="recompute even if inputs match")
+    p.add_argument(
+        "--recorded-only",
+        action="store_true",
+        help="run nothing: study only the points already recorded (others listed as not-run)",
+    )
     p.add_argument("--quiet", action="store_true")
     return p
 
@@ -302,6 +338,7 @@ def cmd_trade(args: argparse.Namespace) -> int:
             name=args.name,
             force=args.force,
             progress=not args.quiet,
+            run_missing=not args.recorded_only,
         )
     except CaseError as err:
         print(f"landslide-vv: error: {err}", file=sys.stderr)

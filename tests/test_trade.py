@@ -116,3 +116,27 @@ def test_resolution_orders_recover_a_known_order(tmp_path):
     res = resolution_orders(chain)
     assert res["orders"]["t0.3"] == [pytest.approx(2.0, abs=1e-9)]
     assert resolution_orders(chain[:2]) == {}
+
+
+def test_recorded_only_lists_unrun_points_without_running_them(study):
+    # the module's study recorded explicit and RKL2 at 4 mm; 8 mm was never run
+    runs, _ = study
+    st = trade_study(
+        get_case("tajnesaei-dry"),
+        {"viscous_integrator": ["explicit", "rkl2"]},
+        [0.008, 0.004],
+        tier="smoke",
+        sets={"t_end": "0.08"},
+        runs_dir=runs,
+        name="recorded-only",
+        run_missing=False,
+    )
+    status = {(p["dx"], p["params"]["viscous_integrator"]): p["status"] for p in st["points"]}
+    assert status == {
+        (0.008, "explicit"): "not-run",
+        (0.008, "rkl2"): "not-run",
+        (0.004, "explicit"): "ok",
+        (0.004, "rkl2"): "ok",
+    }
+    assert not (runs / "tajnesaei-dry" / "smoke" / "dx=0.008,t_end=0.08").exists()
+    assert "not-run" in trade_figure.section(runs)
