@@ -326,6 +326,7 @@ def cmd_check(args: argparse.Namespace) -> int:
         runs_dir=args.runs,
         spread_from=args.spread_from,
         show_all=args.all,
+        bless_cases=args.cases,
     )
 
 
@@ -440,6 +441,12 @@ def main(argv: list[str] | None = None) -> int:
         nargs=2,
         metavar=("RUNS_A", "RUNS_B"),
         help="with --bless: two run folders of the same inputs; rel_tol from their measured spread",
+    )
+    c.add_argument(
+        "--cases",
+        nargs="+",
+        metavar="CASE",
+        help="with --bless: bless only these cases, keeping every other entry as it is",
     )
     c.add_argument("--thresholds", default=str(DEFAULT_THRESHOLDS))
     c.add_argument("--self-reference", default=str(DEFAULT_SELF_REFERENCE))

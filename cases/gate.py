@@ -23,7 +23,7 @@ import os
 import sqlite3
 import sys
 import tempfile
-from collections.abc import Iterable, Mapping
+from collections.abc import Collection, Iterable, Mapping
 from contextlib import closing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -230,14 +230,16 @@ def bless(
     rel_tol: float = DEFAULT_REL_TOL,
     abs_tol: float = DEFAULT_ABS_TOL,
     spread_from: tuple[Iterable[Mapping[str, Any]], Iterable[Mapping[str, Any]]] | None = None,
+    cases: Collection[str] | None = None,
 ) -> dict[str, Any]:
     """Write the latest ``tier`` results as the new self-reference; returns what was written.
 
     ``conn_or_runs`` is a store connection (its latest runs at ``tier``) or result dicts.
     Entries of ``tier`` are replaced as a whole (a run no longer made stops being expected);
-    entries of other tiers are kept. With ``spread_from`` each metric's ``rel_tol`` is
-    ``max(SPREAD_FACTOR * spread, REL_TOL_FLOOR)`` (metrics the spread runs lack keep
-    ``rel_tol``), and the spread is recorded in the file.
+    entries of other tiers are kept. ``cases`` limits both to those cases: a case added to the
+    catalogue is blessed without re-running (or re-tolerancing) the others. With
+    ``spread_from`` each metric's ``rel_tol`` is ``max(SPREAD_FACTOR * spread, REL_TOL_FLOOR)``
+    (metrics the spread runs lack keep ``rel_tol``), and the spread is recorded in the file.
     """
     if not (_is_bound(rel_tol) and rel_tol >= 0 and _is_bound(abs_tol) and abs_tol >= 0):
         raise ValueError(
@@ -247,8 +249,11 @@ def bless(
         runs = store.latest_runs(conn_or_runs, tier=tier)
     else:
         runs = [r for r in latest_per_key(conn_or_runs).values() if r["tier"] == tier]
+    if cases is not None:
+        runs = [r for r in runs if r["case"] in cases]
     if not runs:
-        raise ValueError(f"bless: no {tier!r} results to bless")
+        scope = f" of {', '.join(sorted(cases))}" if cases is not None else ""
+        raise ValueError(f"bless: no {tier!r} results{scope} to bless")
     spread = measure_spread(*spread_from) if spread_from is not None else None
     if spread is not None:
         unreproducible = sorted(m for m, s in spread.items() if not math.isfinite(s))
@@ -259,10 +264,13 @@ def bless(
             )
     path = Path(path)
     old = load_self_reference(path) if path.exists() else {}
+
+    def replaced(key: str) -> bool:
+        case, key_tier = _split_key(key, str(path))[:2]
+        return key_tier == tier and (cases is None or case in cases)
+
     doc: dict[str, Any] = {
-        k: v
-        for k, v in old.items()
-        if not k.startswith("_") and _split_key(k, str(path))[1] != tier
+        k: v for k, v in old.items() if not k.startswith("_") and not replaced(k)
     }
     for run in runs:
         entry: dict[str, Any] = {"_status": run["status"]}
@@ -275,7 +283,8 @@ def bless(
             entry[name] = {"value": _number(value), "rel_tol": tol, "abs_tol": abs_tol}
         doc[run_key(run)] = entry
     blessed = dict(old.get("_blessed", {}))
-    blessed[tier] = {
+    # one record per blessing scope, so a partial bless keeps the record of the full one
+    blessed[tier if cases is None else f"{tier}:{','.join(sorted(cases))}"] = {
         "utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "n_runs": len(runs),
         "git_commits": sorted({str(r.get("git_commit")) for r in runs}),
@@ -568,6 +577,7 @@ def main_check(
     spread_from: tuple[str | Path, str | Path] | None = None,
     show_all: bool = False,
     out: TextIO | None = None,
+    bless_cases: Collection[str] | None = None,
 ) -> int:
     """``landslide-vv check``: 0 when the gate passes (or after blessing), 1 on a regression,
     2 when an input (store, reference or thresholds file) is unusable.
@@ -588,8 +598,15 @@ def main_check(
                     if spread_from is None
                     else (store.load_results(spread_from[0]), store.load_results(spread_from[1]))
                 )
-                doc = bless(conn, self_reference_path, tier=tier, spread_from=spread_runs)
-                n = doc["_blessed"][tier]["n_runs"]
+                doc = bless(
+                    conn,
+                    self_reference_path,
+                    tier=tier,
+                    spread_from=spread_runs,
+                    cases=bless_cases,
+                )
+                scope = tier if bless_cases is None else f"{tier}:{','.join(sorted(bless_cases))}"
+                n = doc["_blessed"][scope]["n_runs"]
                 print(f"blessed {n} {tier} run(s) -> {self_reference_path}", file=out)
                 return 0
             latest = store.latest_runs(conn, tier=tier)

@@ -360,3 +360,17 @@ def test_main_check_imports_run_dirs(tmp_path: Path) -> None:
     assert "imported 1 new run(s)" in out.getvalue()
     with closing(store.open_store(history)) as conn:
         assert len(store.latest_runs(conn)) == 1
+
+
+def test_bless_of_some_cases_keeps_every_other_entry(tmp_path: Path) -> None:
+    path = tmp_path / "self_reference.json"
+    gate.bless([make_result(), make_result(variant="c0-x2")], path)
+    old_column = json.loads(path.read_text())[KEY]
+    wedge = {**make_result(p_relerr_mean_P1=0.5), "case": "heinrich-wedge"}
+    # the store's latest smoke runs include a changed column run: a partial bless ignores it
+    doc = gate.bless([make_result(p_relerr_mean_P1=9.0), wedge], path, cases=["heinrich-wedge"])
+    assert doc[KEY] == old_column and "stratified-column|smoke|c0-x2" in doc
+    assert doc["heinrich-wedge|smoke|default"]["p_relerr_mean_P1"]["value"] == 0.5
+    assert set(doc["_blessed"]) == {"smoke", "smoke:heinrich-wedge"}
+    with pytest.raises(ValueError, match="of taylor-green"):
+        gate.bless([make_result()], path, cases=["taylor-green"])
