@@ -63,14 +63,16 @@ def _profile_figure(run: dict[str, Any], shift: float) -> str:
 
 
 def _field_figure(run: dict[str, Any]) -> str:
-    names = sorted(k for k in run.get("files", {}) if k.startswith("particles_t"))
-    if not names:
+    # a recorded run (reports.recorded) keeps no particle snapshots: draw only what exists
+    frames = {
+        k: f
+        for k in sorted(run.get("files", {}))
+        if k.startswith("particles_t") and (f := load_table(run, k)) is not None
+    }
+    if not frames:
         return ""
-    fig, axes = plt.subplots(len(names), 2, figsize=(9.0, 1.9 * len(names)), squeeze=False)
-    for row, name in enumerate(names):
-        f = load_table(run, name)
-        if f is None:
-            continue
+    fig, axes = plt.subplots(len(frames), 2, figsize=(9.0, 1.9 * len(frames)), squeeze=False)
+    for row, (name, f) in enumerate(frames.items()):
         grains = f["phase"] == 1
         speed = np.hypot(f["u_m_s"], f["v_m_s"])
         a, b = axes[row]
