@@ -53,6 +53,7 @@ def _figure(study: dict[str, Any]) -> str:
     handles = [
         plt.Line2D([], [], color=f"C{k}", marker="o", ls="", label=f"eta_max = {c}")
         for k, c in enumerate(caps)
+        if c
     ]
     handles += [
         plt.Line2D([], [], color="k", marker=m, ls="", markerfacecolor="none", label=name)
@@ -110,8 +111,8 @@ def section(runs_dir: Path, recorded_dir: Path | None = None) -> str:
                     "steps": p["n_steps"],
                     "limiter": p["dominant_limiter"],
                     "t reached": p["t_reached"],
-                    "wall s": p["wall_s"],
-                    "wall s / sim s": p["wall_s_per_simulated_s"],
+                    "wall s": number(p["wall_s"]),
+                    "wall s / sim s": number(p["wall_s_per_simulated_s"]),
                     **{k: number(v) for k, v in sorted(p["metrics"].items())},
                     "commit": p["git_commit"][:12],
                 }
