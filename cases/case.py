@@ -9,7 +9,7 @@ overrides of them, and ``--set key=value`` is checked against the defaults.
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -22,6 +22,17 @@ from solver.simulation import Observer, RunSummary, Scene
 
 class CaseError(ValueError):
     """Invalid case input (unknown case or key, bad value, dx unusable for the geometry)."""
+
+
+def parse_sets(items: Sequence[str], flag: str = "--set") -> dict[str, str]:
+    """``KEY=VALUE`` command-line items as a dict of strings (CaseError names a bad item)."""
+    sets = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise CaseError(f"{flag} expects key=value, got {item!r}")
+        sets[key.strip()] = value.strip()
+    return sets
 
 
 @dataclass(frozen=True)

@@ -11,7 +11,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from multiprocessing import get_context
 from pathlib import Path
 
-from cases.case import Case, CaseError
+from cases.case import Case, CaseError, parse_sets
 from cases.convergence import converge, format_study
 from cases.declarative import load_case_file
 from cases.gate import DEFAULT_SELF_REFERENCE, DEFAULT_THRESHOLDS, main_check
@@ -37,16 +37,6 @@ from solver.config import ConfigError
 # Rough throughput for the cost estimate of `list` (fluid particle-steps per second on the
 # 2-core reference machine, measured on the stratified column); `make bench` measures it.
 ESTIMATE_PARTICLE_STEPS_PER_S = 4.0e5
-
-
-def _parse_sets(items: list[str]) -> dict[str, str]:
-    sets = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key:
-            raise CaseError(f"--set expects key=value, got {item!r}")
-        sets[key.strip()] = value.strip()
-    return sets
 
 
 def _load(name: str | None, case_file: str | None) -> Case:
@@ -94,7 +84,7 @@ def _print_result(result: dict, out: Path) -> None:
 
 def cmd_run(args: argparse.Namespace) -> int:
     case = _load(args.case, args.case_file)
-    params = case.resolve(args.tier, dx=args.dx, variant=args.variant, sets=_parse_sets(args.set))
+    params = case.resolve(args.tier, dx=args.dx, variant=args.variant, sets=parse_sets(args.set))
     out = (
         Path(args.out)
         if args.out
@@ -294,7 +284,7 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 def cmd_show(args: argparse.Namespace) -> int:
     case = get_case(args.case)
-    params = case.resolve(args.tier, dx=args.dx, variant=args.variant, sets=_parse_sets(args.set))
+    params = case.resolve(args.tier, dx=args.dx, variant=args.variant, sets=parse_sets(args.set))
     out = Path(args.out) if args.out else DEFAULT_RUNS.parent / "setup" / f"{case.name}.png"
     print(draw_setup(case, params, out))
     return 0
@@ -307,7 +297,7 @@ def cmd_converge(args: argparse.Namespace) -> int:
         args.dx,
         tier=args.tier,
         runs_dir=Path(args.runs),
-        sets=_parse_sets(args.set),
+        sets=parse_sets(args.set),
         variant=args.variant,
         force=args.force,
         progress=not args.quiet,

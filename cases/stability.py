@@ -96,6 +96,13 @@ DEFAULT_BASE_SETS: dict[str, dict[str, str]] = {
 
 _FORMS = [form for form in DIFFUSION_FORMS if form != "none"]
 
+# The submerged and sub-aerial slides sweep the same caps from 2x coarser to their smoke dx.
+_CAP_X_DX_SUBMERGED = {
+    "eta_max": ["10", "1000", "100000"],
+    "dx": ["0.016", "0.008"],
+    "viscous_integrator": ["rkl2"],
+}
+
 # Named grids per case; a key with one value is a setting of that grid, not an axis of its map.
 # Runs are cached by input hash, so a point shared by several grids runs once. The smoke tier's
 # 4 s are kept (not cut to the 2.5 s the metric window would allow) because the traditional
@@ -150,21 +157,13 @@ DEFAULT_GRIDS: dict[str, dict[str, dict[str, list[str]]]] = {
     "grilli-submerged": {
         "cfl": {"cfl": ["0.5", "1.25", "2.5", "3.0"], "viscous_integrator": ["rkl2"]},
         "c0": {"c0": ["10", "20", "40", "80"]},
-        "eta_max_x_dx": {
-            "eta_max": ["10", "1000", "100000"],
-            "dx": ["0.016", "0.008"],
-            "viscous_integrator": ["rkl2"],
-        },
+        "eta_max_x_dx": _CAP_X_DX_SUBMERGED,
         "m": {"m": ["1", "100", "10000"], "viscous_integrator": ["rkl2"]},
     },
     "viroulet-subaerial": {
         "cfl": {"cfl": ["0.5", "1.25", "2.5", "3.0"], "viscous_integrator": ["rkl2"]},
         "c0": {"c0": ["12.5", "25", "50", "100"]},
-        "eta_max_x_dx": {
-            "eta_max": ["10", "1000", "100000"],
-            "dx": ["0.016", "0.008"],
-            "viscous_integrator": ["rkl2"],
-        },
+        "eta_max_x_dx": _CAP_X_DX_SUBMERGED,
     },
     # The wedge: water and a rigid body (no granular phase), acoustic dt.
     "heinrich-wedge": {

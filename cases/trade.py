@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from cases.case import Case, CaseError
+from cases.case import Case, CaseError, parse_sets
 from cases.harness import DEFAULT_RUNS, input_hash, run_case, variant_tag, write_json_atomic
 from cases.metrics import nrmse_range
 from cases.registry import get_case
@@ -35,27 +35,15 @@ from cases.stability import grid_points, parse_grid
 # 4 mm stay affordable (the slide and its near wave are unaffected by the end wall by then:
 # the wave reaches it at about 0.5 s). The reference is the finest explicit run at the largest
 # cap, the closest to the uncapped rheology with the reference integrator.
+_CAP_X_INTEGRATOR = {
+    "tier": "standard",
+    "dx": (0.008, 0.004),
+    "grid": {"eta_max": ["100.0", "1000.0", "10000.0"], "viscous_integrator": ["rkl2", "explicit"]},
+    "reference": {"viscous_integrator": "explicit", "eta_max": "1000.0"},
+}
 DEFAULT_TRADES: dict[str, dict[str, Any]] = {
-    "grilli-submerged": {
-        "tier": "standard",
-        "dx": (0.008, 0.004),
-        "grid": {
-            "eta_max": ["100.0", "1000.0", "10000.0"],
-            "viscous_integrator": ["rkl2", "explicit"],
-        },
-        "sets": {"x_end": "1.2", "t_end": "0.32"},
-        "reference": {"viscous_integrator": "explicit", "eta_max": "1000.0"},
-    },
-    "viroulet-subaerial": {
-        "tier": "standard",
-        "dx": (0.008, 0.004),
-        "grid": {
-            "eta_max": ["100.0", "1000.0", "10000.0"],
-            "viscous_integrator": ["rkl2", "explicit"],
-        },
-        "sets": {"t_end": "0.3"},
-        "reference": {"viscous_integrator": "explicit", "eta_max": "1000.0"},
-    },
+    "grilli-submerged": {**_CAP_X_INTEGRATOR, "sets": {"x_end": "1.2", "t_end": "0.32"}},
+    "viroulet-subaerial": {**_CAP_X_INTEGRATOR, "sets": {"t_end": "0.3"}},
 }
 
 
@@ -153,51 +141,12 @@ def trade_study(
         out = runs_dir / case.name / tier / variant_tag(case, params, tier)
         if progress:
             print(f"[trade {k}/{len(plan)}] dx={dx:g} {combo}", file=sys.stderr, flush=True)
-        if not run_missing and not _recorded(case, params, out):
-            points.append(
-                {
-                    "dx": dx,
-                    "params": combo,
-                    "run_dir": str(out),
-                    "status": "not-run",
-                    "n_particles": 0,
-                    "n_steps": 0,
-                    "t_end": params["t_end"],
-                    "t_reached": 0.0,
-                    "wall_s": math.nan,
-                    "wall_s_per_simulated_s": math.nan,
-                    "particle_steps": 0.0,
-                    "dominant_limiter": "",
-                    "metrics": {},
-                    "solver_fingerprint": "",
-                    "git_commit": "",
-                }
-            )
-            continue
-        result = run_case(case, params, out, tier=tier, force=force, progress=progress)
-        t_reached = float(result.get("t_reached") or 0.0)
-        limiters = result.get("dt_limiters") or {}
-        points.append(
-            {
-                "dx": dx,
-                "params": combo,
-                "run_dir": str(out),
-                "status": result["status"],
-                "n_particles": result["n_particles"],
-                "n_steps": result["n_steps"],
-                "t_end": result["t_end"],
-                "t_reached": t_reached,
-                "wall_s": result["wall_s"],
-                "wall_s_per_simulated_s": result["wall_s"] / t_reached if t_reached else math.nan,
-                "particle_steps": result["particle_steps"],
-                "dominant_limiter": max(limiters, key=limiters.get) if limiters else "",
-                "metrics": {
-                    m: result["metrics"].get(m) for m in getattr(case, "trade_metrics", ())
-                },
-                "solver_fingerprint": result.get("solver_fingerprint", ""),
-                "git_commit": result.get("git_commit", ""),
-            }
+        result = (
+            run_case(case, params, out, tier=tier, force=force, progress=progress)
+            if run_missing or _recorded(case, params, out)
+            else None
         )
+        points.append(_point(dx, combo, out, params, result, getattr(case, "trade_metrics", ())))
     ref_point = None
     if reference:
         finest = min(dxs)
@@ -231,6 +180,38 @@ def trade_study(
     }
     write_json_atomic(trade_dir(runs_dir, case.name, tier, name) / "trade.json", study)
     return study
+
+
+def _point(
+    dx: float,
+    combo: Mapping[str, str],
+    out: Path,
+    params: Mapping[str, Any],
+    result: Mapping[str, Any] | None,
+    metrics: Sequence[str],
+) -> dict[str, Any]:
+    """One point of the study: its cost and errors, or ``not-run`` where ``result`` is None."""
+    r = result or {}
+    t_reached = float(r.get("t_reached") or 0.0)
+    limiters = r.get("dt_limiters") or {}
+    wall = r.get("wall_s", math.nan)
+    return {
+        "dx": dx,
+        "params": dict(combo),
+        "run_dir": str(out),
+        "status": r.get("status", "not-run"),
+        "n_particles": r.get("n_particles", 0),
+        "n_steps": r.get("n_steps", 0),
+        "t_end": params["t_end"],
+        "t_reached": t_reached,
+        "wall_s": wall,
+        "wall_s_per_simulated_s": wall / t_reached if t_reached else math.nan,
+        "particle_steps": r.get("particle_steps", 0.0),
+        "dominant_limiter": max(limiters, key=limiters.get) if limiters else "",
+        "metrics": {m: r["metrics"].get(m) for m in metrics} if result else {},
+        "solver_fingerprint": r.get("solver_fingerprint", ""),
+        "git_commit": r.get("git_commit", ""),
+    }
 
 
 def _recorded(case: Case, params: Mapping[str, Any], out: Path) -> bool:
@@ -302,16 +283,6 @@ def add_trade_parser(subparsers: Any) -> argparse.ArgumentParser:
     return p
 
 
-def _pairs(items: Sequence[str], flag: str) -> dict[str, str]:
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep or not key.strip():
-            raise CaseError(f"{flag} expects KEY=VALUE, got {item!r}")
-        out[key.strip()] = value.strip()
-    return out
-
-
 def cmd_trade(args: argparse.Namespace) -> int:
     """Run the study and print its table: 0, or 2 for bad input."""
     try:
@@ -321,9 +292,9 @@ def cmd_trade(args: argparse.Namespace) -> int:
         dxs = args.dx or default.get("dx")
         if not grid or not dxs:
             raise CaseError(f"case {case.name!r} has no default trade study; give --grid and --dx")
-        sets = {**(default.get("sets", {}) if not args.grid else {}), **_pairs(args.set, "--set")}
+        sets = {**(default.get("sets", {}) if not args.grid else {}), **parse_sets(args.set)}
         reference = (
-            _pairs(args.reference, "--reference")
+            parse_sets(args.reference, "--reference")
             if args.reference is not None
             else (default.get("reference") if not args.grid else None)
         )
