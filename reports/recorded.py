@@ -25,6 +25,8 @@ def record(path: str | Path, runs_root: Path = DEFAULT_RUNS, dest: Path = RECORD
     """Copy one run folder (``result.json`` and its tables under the size limit) or one study
     folder (``trade.json``) from ``runs_root`` into ``dest``; returns the files written."""
     src = Path(path).resolve()
+    if not src.is_relative_to(Path(runs_root).resolve()):
+        raise FileNotFoundError(f"{src} is not inside the runs folder {runs_root}")
     rel = src.relative_to(Path(runs_root).resolve())
     if not ((src / "result.json").exists() or (src / "trade.json").exists()):
         raise FileNotFoundError(f"{src} holds neither a result.json nor a trade.json")
@@ -47,7 +49,12 @@ def main(argv: list[str] | None = None) -> int:
         print("usage: python -m reports.recorded RUN_OR_STUDY_DIR ...", file=sys.stderr)
         return 2
     for path in args:
-        for f in record(path):
+        try:
+            written = record(path)
+        except FileNotFoundError as err:
+            print(f"reports.recorded: error: {err}", file=sys.stderr)
+            return 2
+        for f in written:
             print(f)
     return 0
 

@@ -26,6 +26,8 @@ def test_record_keeps_the_result_and_small_tables_only(tmp_path):
     assert (dest / "c" / "paper" / "default" / "result.json").exists()
     with pytest.raises(FileNotFoundError, match="neither a result.json nor a trade.json"):
         record(tmp_path, runs_root=tmp_path, dest=dest)
+    with pytest.raises(FileNotFoundError, match="not inside the runs folder"):
+        record(tmp_path, runs_root=runs, dest=dest)
 
 
 def test_report_draws_recorded_runs_the_folder_lacks(tmp_path):
