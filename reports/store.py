@@ -17,7 +17,8 @@ import json
 import math
 import os
 import sqlite3
-from collections.abc import Iterator, Mapping
+import time
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import closing, contextmanager
 from pathlib import Path
 from typing import Any
@@ -87,24 +88,58 @@ def open_store(path: str | Path | None = None) -> sqlite3.Connection:
     conn = sqlite3.connect(path, timeout=BUSY_TIMEOUT_S, isolation_level=None)
     try:
         conn.row_factory = sqlite3.Row
-        conn.execute("PRAGMA journal_mode=WAL")
-        conn.execute("PRAGMA foreign_keys=ON")
-        version = conn.execute("PRAGMA user_version").fetchone()[0]
-        if version > SCHEMA_VERSION:
-            raise RuntimeError(
-                f"{path}: schema version {version} is newer than this code's "
-                f"{SCHEMA_VERSION}; update landslide-vv"
-            )
-        if version < SCHEMA_VERSION:
-            # Only a new (or older) database takes the write lock here, so opening the store
-            # to read never waits for a validation run's writes.
-            with _transaction(conn):
-                for statement in _SCHEMA:
-                    conn.execute(statement)
+        _retry_while_busy(lambda: _prepare(conn, path))
     except BaseException:
         conn.close()
         raise
     return conn
+
+
+def _prepare(conn: sqlite3.Connection, path: Path) -> None:
+    """Switch to WAL, check the schema version and create the schema if it is missing.
+
+    Idempotent, so a retry after SQLITE_BUSY repeats it safely.
+    """
+    conn.execute("PRAGMA journal_mode=WAL")
+    conn.execute("PRAGMA foreign_keys=ON")
+    version = conn.execute("PRAGMA user_version").fetchone()[0]
+    if version > SCHEMA_VERSION:
+        raise RuntimeError(
+            f"{path}: schema version {version} is newer than this code's "
+            f"{SCHEMA_VERSION}; update landslide-vv"
+        )
+    if version < SCHEMA_VERSION:
+        # Only a new (or older) database takes the write lock here, so opening the store
+        # to read never waits for a validation run's writes.
+        with _transaction(conn):
+            for statement in _SCHEMA:
+                conn.execute(statement)
+
+
+def _is_busy(exc: sqlite3.OperationalError) -> bool:
+    # Primary result code in the low byte: SQLITE_BUSY (5) or SQLITE_LOCKED (6).
+    return getattr(exc, "sqlite_errorcode", 0) & 0xFF in (5, 6)
+
+
+def _retry_while_busy(action: Callable[[], None]) -> None:
+    """Run ``action``, retrying for up to ``BUSY_TIMEOUT_S`` while the database is busy.
+
+    SQLite returns SQLITE_BUSY at once, without calling the busy handler, when a fresh
+    database is switched to WAL while another process holds it (several recorders opening a
+    new store together), so the connection's timeout alone does not make opening safe.
+    """
+    deadline = time.monotonic() + BUSY_TIMEOUT_S
+    delay_s = 0.002
+    while True:
+        try:
+            action()
+            return
+        except sqlite3.OperationalError as exc:
+            if not _is_busy(exc) or time.monotonic() + delay_s > deadline:
+                raise
+        # Jittered by the process id so racing openers do not retry in lockstep.
+        time.sleep(delay_s * (1.0 + (os.getpid() % 7) / 7.0))
+        delay_s = min(2.0 * delay_s, 0.2)
 
 
 @contextmanager

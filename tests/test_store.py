@@ -116,6 +116,45 @@ def test_open_store_refuses_newer_schema(tmp_path: Path) -> None:
         store.open_store(path)
 
 
+def _sqlite_error(code: int) -> sqlite3.OperationalError:
+    exc = sqlite3.OperationalError("database is locked" if code == 5 else "disk I/O error")
+    exc.sqlite_errorcode = code  # type: ignore[attr-defined]
+    return exc
+
+
+def test_open_retries_a_busy_database_and_gives_up_at_the_timeout(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    # Two processes that switch a new store to WAL at once can get SQLITE_BUSY without the
+    # busy handler being called (SQLite's deadlock avoidance); opening must retry, as the
+    # concurrent-writer test exercises for real.
+    calls = []
+
+    def busy_twice() -> None:
+        calls.append(1)
+        if len(calls) <= 2:
+            raise _sqlite_error(5)
+
+    store._retry_while_busy(busy_twice)
+    assert len(calls) == 3
+
+    def other_error() -> None:
+        calls.append(1)
+        raise _sqlite_error(10)  # SQLITE_IOERR: not a lock, so no retry
+
+    calls.clear()
+    with pytest.raises(sqlite3.OperationalError, match="I/O"):
+        store._retry_while_busy(other_error)
+    assert len(calls) == 1
+
+    def always_busy() -> None:
+        raise _sqlite_error(5)
+
+    monkeypatch.setattr(store, "BUSY_TIMEOUT_S", 0.05)
+    with pytest.raises(sqlite3.OperationalError, match="locked"):
+        store._retry_while_busy(always_busy)
+
+
 def test_default_path_and_env_override(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.delenv(store.ENV_HISTORY, raising=False)
     assert store.default_history_path() == store.REPO_ROOT / "reports" / "history.sqlite"
