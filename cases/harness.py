@@ -255,6 +255,8 @@ def run_case(
             "host": socket.gethostname(),
             "platform": platform.platform(),
             "cpus": os.cpu_count(),
+            # wall times are comparable only between runs on the same number of threads
+            "threads": solver.compute_threads(),
         },
     }
     write_json_atomic(result_path, result)

@@ -5,3 +5,10 @@ live in :mod:`cases`.
 """
 
 __version__ = "0.1.0"
+
+
+def compute_threads() -> int:
+    """The number of threads the solver's parallel kernels use in this process."""
+    import numba
+
+    return numba.get_num_threads()

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 
+import solver
 from cases.analytic import TwoLayerModes
 from cases.harness import run_case
 from cases.registry import get_case
@@ -57,6 +58,7 @@ def test_hydrostatic_start_with_same_phase_incremental_diffusion_settles(tmp_pat
         "git_commit",
     ):
         assert key in res
+    assert res["machine"]["threads"] == solver.compute_threads() >= 1
     assert (tmp_path / "run" / "probes.csv").exists()
 
 
