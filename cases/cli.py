@@ -8,6 +8,7 @@ import sys
 from collections import Counter
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import closing
 from multiprocessing import get_context
 from pathlib import Path
 
@@ -31,11 +32,13 @@ from cases.stability import (
     sweep_grids,
 )
 from cases.trade import add_trade_parser, cmd_trade
-from reports.store import record_result
+from reports.store import default_history_path, latest_runs, open_store, record_result
 from solver.config import ConfigError
 
 # Rough throughput for the cost estimate of `list` (fluid particle-steps per second on the
 # 2-core reference machine, measured on the stratified column); `make bench` measures it.
+# Granular runs are 4-15x slower per particle-step and explicit viscosity adds steps, so
+# `list` also prints the latest measured wall time of each tier where one exists.
 ESTIMATE_PARTICLE_STEPS_PER_S = 4.0e5
 
 
@@ -48,8 +51,30 @@ def _load(name: str | None, case_file: str | None) -> Case:
     return get_case(name)
 
 
+def _measured_runs(history: Path) -> dict[tuple[str, str, float, float], dict]:
+    """The latest finished run of each (case, tier, dx, t_end) in the store and in
+    reports/recorded, so a tier is matched only by runs of its own size and length."""
+    # imported here: the report modules load matplotlib, which the other commands do not need
+    from reports.build import load_runs
+    from reports.recorded import RECORDED
+
+    runs = load_runs(RECORDED)
+    if history.exists():  # listing must not create a store
+        with closing(open_store(history)) as conn:
+            runs += latest_runs(conn)
+    latest: dict[tuple[str, str, float, float], dict] = {}
+    for r in runs:
+        if r.get("status") not in ("ok", "warning") or not r.get("wall_s"):
+            continue
+        key = (r["case"], r["tier"], r["dx"], r["t_end"])
+        if key not in latest or r["started_utc"] > latest[key]["started_utc"]:
+            latest[key] = r
+    return latest
+
+
 def cmd_list(args: argparse.Namespace) -> int:
     files = [load_case_file(path) for path in args.case_file]
+    measured = _measured_runs(Path(args.history) if args.history else default_history_path())
     for case in files or CATALOGUE.values():
         print(f"{case.name}  [{case.kind}]  {case.title}")
         for tier_name, tier in case.tiers.items():
@@ -63,6 +88,14 @@ def cmd_list(args: argparse.Namespace) -> int:
                 f"{n:>7d} particles  ~{cost:.2e} particle-steps  "
                 f"~{cost / ESTIMATE_PARTICLE_STEPS_PER_S:.0f} s   {tier.description}"
             )
+            run = measured.get((case.name, tier_name, params["dx"], params["t_end"]))
+            if run is not None:
+                threads = run.get("machine", {}).get("threads")
+                on = f"{threads} thread(s)" if threads else "threads not recorded"
+                print(
+                    f"  {'':9s} measured {run['wall_s']:.0f} s wall, {run['n_steps']} steps: "
+                    f"{run['variant']}, {on}, {run['started_utc'][:10]}"
+                )
         if case.variants:
             print(f"  variants: {', '.join(case.variants)}")
     return 0
@@ -352,6 +385,7 @@ def main(argv: list[str] | None = None) -> int:
     case_file_help = "a TOML case file (schema: cases/declarative.py); repeatable"
     ls = sub.add_parser("list", help="cases, tiers, particle counts and cost estimates")
     ls.add_argument("--case-file", action="append", default=[], metavar="PATH", help=case_file_help)
+    ls.add_argument("--history", help="result store to read measured wall times from")
     r = sub.add_parser("run", help="run one case")
     r.add_argument("case", nargs="?")
     r.add_argument("--case-file", metavar="PATH", help="a TOML case file instead of a case name")

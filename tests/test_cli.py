@@ -59,10 +59,29 @@ def test_run_writes_result_and_report_draws_it(tmp_path, capsys):
     assert "<svg" in page and "stratified-column" in page and "Diffusion forms" in page
 
 
-def test_list_shows_tiers_with_particle_counts(capsys):
-    assert main(["list"]) == 0
+def test_list_shows_tiers_with_particle_counts(capsys, tmp_path):
+    missing = tmp_path / "none.sqlite"
+    assert main(["list", "--history", str(missing)]) == 0
     out = capsys.readouterr().out
     assert "stratified-column" in out and "2400 particles" in out and "smoke" in out
+    assert not missing.exists()  # listing reads a store, never creates one
+
+
+def test_list_prints_the_measured_wall_time_of_a_tier_run_at_its_own_size(capsys, tmp_path):
+    from reports.store import record_result
+    from tests.test_store import make_result
+
+    hist = tmp_path / "h.sqlite"
+    smoke = make_result(digest="a", started="2026-01-02T00:00:00+00:00")  # dx 0.02, 4 s
+    smoke["wall_s"], smoke["machine"]["threads"] = 123.0, 2
+    shorter = make_result(digest="b", variant="t_end=1", started="2026-01-03T00:00:00+00:00")
+    shorter["t_end"], shorter["wall_s"] = 1.0, 7.0  # a sweep point, not the tier as listed
+    for r in (smoke, shorter):
+        record_result(r, hist)
+    assert main(["list", "--history", str(hist)]) == 0
+    out = capsys.readouterr().out
+    assert "measured 123 s wall, 1600 steps: default, 2 thread(s), 2026-01-02" in out
+    assert "measured 7 s" not in out
 
 
 def test_show_draws_the_setup_and_run_writes_vtk(tmp_path):
