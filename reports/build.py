@@ -86,6 +86,8 @@ def _summary_rows(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
                 "particles": r["n_particles"],
                 "steps": r["n_steps"],
                 "wall s": r["wall_s"],
+                # runs from before the thread count was recorded show n/a
+                "threads": r.get("machine", {}).get("threads", "n/a"),
                 "key metrics": ", ".join(
                     f"{k} = {v:.3g}" if isinstance(v, int | float) else f"{k} = n/a"
                     for k, v in key.items()
