@@ -193,6 +193,18 @@ def lattice_points(
     return pts
 
 
+def aligned_origin(wall_coordinate: float, dx: float) -> float:
+    """Lattice origin coordinate that puts a lattice line on ``wall_coordinate``.
+
+    With it, the points of :func:`lattice_points` beside an axis-parallel wall sit dx/2 from
+    it, as the ghosts behind it do. Otherwise the dx/2 fill rule can leave a slot of up to
+    dx more between the wall and the fluid, which the fluid slumps into at the start.
+    """
+    offset = wall_coordinate - dx * round(wall_coordinate / dx)
+    # a wall already on the lattice keeps origin 0 exactly, not a round-off shift of it
+    return 0.0 if abs(offset) < 1e-9 * dx else offset
+
+
 def far_from(points: np.ndarray, others: np.ndarray, min_distance: float) -> np.ndarray:
     """Mask of the points (n, 2) at least ``min_distance`` from every one of ``others`` (m, 2).
 

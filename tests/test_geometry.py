@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from solver.config import ConfigError
-from solver.geometry import Wall, build_ghosts, lattice_points, signed_distance
+from solver.geometry import Wall, aligned_origin, build_ghosts, lattice_points, signed_distance
 
 TANK = Wall(np.array([[0.0, 0.45], [0.0, 0.0], [0.6, 0.0], [0.6, 0.45]]))
 
@@ -55,6 +55,17 @@ def test_lattice_fill_respects_walls_and_polygon():
     pts = lattice_points(np.array([[0, 0], [0.6, 0], [0.6, 0.2], [0, 0.2]]), 0.01, [TANK])
     assert len(pts) == 60 * 20
     assert signed_distance(pts, [TANK]).min() >= 0.005 - 1e-12
+
+
+@pytest.mark.parametrize("x_wall", [5.459, 1.5, 2.0, -0.3])
+def test_aligned_origin_puts_the_fill_half_a_spacing_from_an_off_lattice_wall(x_wall):
+    dx = 0.004 if x_wall == 5.459 else 0.008
+    wall = Wall(np.array([[x_wall, 0.0], [x_wall, 0.3]]))  # fluid on its left, the -x side
+    box = np.array([[x_wall - 0.2, 0.0], [x_wall, 0.0], [x_wall, 0.1], [x_wall - 0.2, 0.1]])
+    pts = lattice_points(box, dx, [wall], origin=(aligned_origin(x_wall, dx), 0.0))
+    assert x_wall - pts[:, 0].max() == pytest.approx(0.5 * dx, rel=1e-9)
+    if x_wall == 2.0:  # already on the lattice: the origin is not nudged by round-off
+        assert aligned_origin(x_wall, dx) == 0.0
 
 
 def test_bad_geometry_is_rejected_with_a_clear_error():

@@ -41,6 +41,27 @@ def test_grilli_slide_area_and_slope_aligned_grains() -> None:
     assert dist.min() == pytest.approx(0.5 * params["dx"], rel=1e-9)
 
 
+@pytest.mark.parametrize(
+    ("name", "tier"),
+    # tank lengths 5.459 m at 4 mm, 1.5 m and 1.948 m at 8 mm are not multiples of dx; 2.0 m is
+    [
+        ("grilli-submerged", "paper"),
+        ("grilli-submerged", "smoke"),
+        ("grilli-submerged", "standard"),
+        ("viroulet-subaerial", "smoke"),
+    ],
+)
+def test_water_beside_the_end_wall_sits_half_a_spacing_from_it(name: str, tier: str) -> None:
+    # The fill drops points closer than dx/2 to a wall; a lattice not aligned with the end
+    # wall left the last column up to 1.25 dx from it, and the water slumped into the slot
+    # (a particle went through that wall in the paper-tier run).
+    case = get_case(name)
+    params = case.resolve(tier)
+    water = case.water_points(params, case.grain_points(params))
+    gap = params["x_end"] - water[:, 0].max()
+    assert gap == pytest.approx(0.5 * params["dx"], rel=1e-9)
+
+
 def test_grilli_hydrostatic_start_and_pore_water() -> None:
     case = get_case("grilli-submerged")
     params = case.resolve("smoke")

@@ -27,7 +27,7 @@ from cases.probes import SlideProfiles, Snapshots, WaveGauges
 from cases.references import ReferenceDataError, grilli_profiles
 from solver.config import Granular, Phase, Physics
 from solver.effective_viscosity import smoothed_density
-from solver.geometry import Wall, build_ghosts, far_from, lattice_points
+from solver.geometry import Wall, aligned_origin, build_ghosts, far_from, lattice_points
 from solver.particles import make_particles
 from solver.pore_pressure import hydrostatic_pore_density
 from solver.simulation import Observer, RunSummary, Scene
@@ -135,7 +135,8 @@ class GranularSlide(Case):
         walls = self.walls(params)
         x_lo = (params["gate_foot_y"] - d) / self.tan_slope(params) - dx
         box = np.array([[x_lo, 0.0], [params["x_end"], 0.0], [params["x_end"], d], [x_lo, d]])
-        pts = lattice_points(box, dx, walls)
+        # the tank's length need not be a multiple of dx (Grilli 5.459 m at 4 mm)
+        pts = lattice_points(box, dx, walls, origin=(aligned_origin(params["x_end"], dx), 0.0))
         pts = pts[pts[:, 1] < d]
         if len(grains):
             inside = Path(self.pile(params)).contains_points(pts)
