@@ -159,6 +159,15 @@ def _simulate(
     return scene, observers, summary, None
 
 
+def recorded_result(case: Case, params: Mapping[str, Any], out_dir: Path) -> dict[str, Any] | None:
+    """The ``result.json`` in ``out_dir`` if it was made from these inputs, else None."""
+    path = Path(out_dir) / "result.json"
+    if not path.exists():
+        return None
+    old = json.loads(path.read_text())
+    return old if old.get("input_hash") == input_hash(case, params) else None
+
+
 def run_case(
     case: Case,
     params: Mapping[str, Any],
@@ -182,10 +191,8 @@ def run_case(
     out_dir = Path(out_dir)
     digest = input_hash(case, params)
     result_path = out_dir / "result.json"
-    if result_path.exists() and not force:
-        old = json.loads(result_path.read_text())
-        if old.get("input_hash") == digest:
-            return old
+    if not force and (old := recorded_result(case, params, out_dir)) is not None:
+        return old
     if not (np.isfinite(checkpoint_every_s) and checkpoint_every_s >= 0.0):
         raise CaseError(f"checkpoint_every_s must be >= 0 s (0: never), got {checkpoint_every_s}")
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")

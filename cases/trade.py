@@ -25,7 +25,7 @@ import numpy as np
 import pandas as pd
 
 from cases.case import Case, CaseError, parse_sets
-from cases.harness import DEFAULT_RUNS, input_hash, run_case, variant_tag, write_json_atomic
+from cases.harness import DEFAULT_RUNS, recorded_result, run_case, variant_tag, write_json_atomic
 from cases.metrics import nrmse_range
 from cases.registry import get_case
 from cases.stability import grid_points, parse_grid
@@ -143,8 +143,8 @@ def trade_study(
             print(f"[trade {k}/{len(plan)}] dx={dx:g} {combo}", file=sys.stderr, flush=True)
         result = (
             run_case(case, params, out, tier=tier, force=force, progress=progress)
-            if run_missing or _recorded(case, params, out)
-            else None
+            if run_missing
+            else recorded_result(case, params, out)
         )
         points.append(_point(dx, combo, out, params, result, getattr(case, "trade_metrics", ())))
     ref_point = None
@@ -212,13 +212,6 @@ def _point(
         "solver_fingerprint": r.get("solver_fingerprint", ""),
         "git_commit": r.get("git_commit", ""),
     }
-
-
-def _recorded(case: Case, params: Mapping[str, Any], out: Path) -> bool:
-    path = out / "result.json"
-    return path.exists() and json.loads(path.read_text()).get("input_hash") == input_hash(
-        case, params
-    )
 
 
 def trade_dir(runs_dir: str | Path, case_name: str, tier: str, name: str = "default") -> Path:

@@ -118,7 +118,7 @@ def _prepare(conn: sqlite3.Connection, path: Path) -> None:
 
 def _is_busy(exc: sqlite3.OperationalError) -> bool:
     # Primary result code in the low byte: SQLITE_BUSY (5) or SQLITE_LOCKED (6).
-    return getattr(exc, "sqlite_errorcode", 0) & 0xFF in (5, 6)
+    return (exc.sqlite_errorcode & 0xFF) in (5, 6)
 
 
 def _retry_while_busy(action: Callable[[], None]) -> None:
