@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy.optimize import brentq
 from scipy.special import lambertw
 
 from solver.rheology import regularised_viscosity_array
@@ -259,6 +260,29 @@ def standing_wave_frequency(k: ArrayLike, d: float, g: float = 9.81) -> FloatArr
     """
     k_arr = np.asarray(k, dtype=float)
     return np.sqrt(g * k_arr * np.tanh(k_arr * d))
+
+
+def standing_wave_frequency_compressible(k: float, d: float, c0: float, g: float = 9.81) -> float:
+    """Linear standing-wave frequency of the weakly compressible model (linear EOS, gamma = 1).
+
+    With ``p = c0^2 (rho - rho0)`` the rest state is ``rho_b = rho0 exp(g (d - y)/c0^2)`` and
+    the flow from rest stays irrotational (barotropic fluid), ``u = grad phi``, with
+    ``phi_tt = c0^2 lap(phi) - g phi_y``, ``phi_y = 0`` on the bed and ``phi_tt = -g phi_y`` at
+    the surface. ``phi = cos(kx) e^{-i omega t} e^{beta y} (cosh q y - (beta/q) sinh q y)``
+    with ``beta = g/(2 c0^2)`` and ``q^2 = beta^2 + k^2 - omega^2/c0^2`` then requires
+    ``omega^2 (1 - (beta/q) tanh qd) = g (q^2 - beta^2)/q tanh qd``, solved here for omega.
+    It tends to ``g k tanh(kd)`` as c0 grows; for the catalogue tank (k = pi, d = 0.5 m,
+    c0 = 22 m/s) it is 4.0e-4 lower.
+    """
+    beta = g / (2.0 * c0 * c0)
+
+    def residual(omega: float) -> float:
+        q = np.sqrt(beta * beta + k * k - omega * omega / (c0 * c0))
+        t = np.tanh(q * d)
+        return omega * omega * (1.0 - beta / q * t) - g * (q * q - beta * beta) / q * t
+
+    w0 = float(standing_wave_frequency(k, d, g))
+    return float(brentq(residual, 0.5 * w0, min(1.5 * w0, 0.999 * c0 * k)))
 
 
 def standing_wave_viscous_decay_rate(k: ArrayLike, nu: float) -> FloatArray:

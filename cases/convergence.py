@@ -4,18 +4,49 @@
 by input hash), fits the observed order of every convergence metric of the case (least squares
 on log error against log dx, and pairwise orders), and records error, order, wall time,
 particle count and steps in ``converge.json`` beside the runs.
+
+Every convergence metric of a case declares its expected band of observed orders
+(``Case.expected_order``: min, max and the derivation). A study passes a metric when the fitted
+order lies in the band and the finest-pair order is no more than ``FINEST_PAIR_SLACK`` below
+its minimum; ``landslide-vv check`` fails on a study that does not (:func:`gate_rows`).
 """
 
 from __future__ import annotations
 
+import json
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from cases.case import Case, CaseError
-from cases.harness import run_case, variant_tag, write_json_atomic
+from cases.gate import GateRow
+from cases.harness import DEFAULT_RUNS, run_case, variant_tag, write_json_atomic
 from cases.metrics import observed_order
+from cases.registry import CATALOGUE
+
+# How far the finest-pair order may fall below the band's minimum before the study fails: the
+# pairwise order of a three-grid study carries the noise of two errors, which at the errors
+# measured here (1e-3 to 1e-2, smooth in dx) moves it by up to about 0.3 between neighbouring
+# studies.
+FINEST_PAIR_SLACK = 0.3
+
+
+def band_verdict(
+    order: float | None, pairwise: Sequence[float], band: tuple[float, float]
+) -> tuple[str, str]:
+    """("pass" | "fail", reason) of an observed order against its expected band (lo, hi)."""
+    lo, hi = band
+    if order is None or not math.isfinite(order):
+        return "fail", "no observed order (fewer than two finite positive errors)"
+    if not lo <= order <= hi:
+        return "fail", f"order {order:.2f} outside the expected band [{lo:g}, {hi:g}]"
+    if pairwise and pairwise[-1] < lo - FINEST_PAIR_SLACK:
+        return "fail", (
+            f"finest-pair order {pairwise[-1]:.2f} is more than {FINEST_PAIR_SLACK:g} below "
+            f"the band minimum {lo:g}"
+        )
+    return "pass", f"order {order:.2f} in [{lo:g}, {hi:g}]"
 
 
 def converge(
@@ -71,6 +102,11 @@ def converge(
     for name, (lo, hi, why) in expected.items():
         if name in orders:
             orders[name]["expected"] = {"min": lo, "max": hi, "why": why}
+            verdict, reason = band_verdict(
+                orders[name]["order"], orders[name]["pairwise"], (lo, hi)
+            )
+            orders[name]["verdict"] = verdict
+            orders[name]["reason"] = reason
     study = {
         "case": case.name,
         "tier": tier,
@@ -90,6 +126,7 @@ def converge(
             for r in runs
         ],
         "orders": orders,
+        "verdict": ("fail" if any(o.get("verdict") == "fail" for o in orders.values()) else "pass"),
     }
     write_json_atomic(study_dir / "converge.json", study)
     return study
@@ -112,7 +149,8 @@ def format_study(study: Mapping[str, Any]) -> str:
     for m, o in study["orders"].items():
         order = "n/a" if o["order"] is None else f"{o['order']:.2f}"
         pair = ", ".join(f"{p:.2f}" for p in o["pairwise"])
-        lines.append(f"observed order of {m}: {order} (pairwise {pair})")
+        verdict = f": {o['verdict']} ({o['reason']})" if "verdict" in o else ""
+        lines.append(f"observed order of {m}: {order} (pairwise {pair}){verdict}")
     ref = study["resolutions"][0]["reference"] if study["resolutions"] else {}
     if "fe_observed_order" in ref:
         lines.append(
@@ -120,3 +158,38 @@ def format_study(study: Mapping[str, Any]) -> str:
             f"error estimate {ref.get('fe_error_estimate_m_s', math.nan):.2e} m/s"
         )
     return "\n".join(lines)
+
+
+def gate_rows(runs_dir: Path | None, tier: str | None) -> list[GateRow]:
+    """Gate rows (:class:`cases.gate.GateRow`) of every ``converge.json`` below ``runs_dir``
+    (default ``reports/runs``) of ``tier``: one per metric with an expected band, judged
+    against the band the case declares now (a band changed since the study ran applies)."""
+    rows = []
+    for path in sorted(Path(runs_dir or DEFAULT_RUNS).rglob("converge.json")):
+        study = json.loads(path.read_text())
+        if tier is not None and study.get("tier") != tier:
+            continue
+        case = CATALOGUE.get(study.get("case"))
+        expected = getattr(case, "expected_order", {}) if case is not None else {}
+        for name, (lo, hi, _why) in expected.items():
+            o = study.get("orders", {}).get(name)
+            if o is None:
+                continue
+            verdict, reason = band_verdict(o.get("order"), o.get("pairwise", []), (lo, hi))
+            finest = f", finest pair {o['pairwise'][-1]:.2f}" if o.get("pairwise") else ""
+            order = o.get("order")
+            rows.append(
+                GateRow(
+                    study["case"],
+                    study["tier"],
+                    f"converge:{study.get('variant', 'default')}",
+                    f"order({name})",
+                    f"[{lo:g}, {hi:g}]",
+                    ("n/a" if order is None else f"{order:.2f}") + finest,
+                    None,
+                    None,
+                    "order in band" if verdict == "pass" else reason,
+                    verdict == "pass",
+                )
+            )
+    return rows

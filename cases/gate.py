@@ -627,5 +627,8 @@ def main_check(
     except (ValueError, RuntimeError, sqlite3.Error) as err:
         print(f"landslide-vv check: {err}", file=sys.stderr)
         return 2
+    from cases.convergence import gate_rows
+
+    report.rows.extend(gate_rows(Path(runs_dir) if runs_dir else None, tier))
     print(report.table(all_rows=show_all), file=out)
     return 0 if report.ok else 1

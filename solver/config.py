@@ -35,6 +35,12 @@ SHIFTING_MODES = ("off", "one_step", "two_step")
 # "explicit": the viscous term inside RK4, under the step limit of Eq. 34 (the reference);
 # "rkl2": Runge-Kutta-Legendre super-time-stepping of the viscous term, Strang-split from RK4.
 VISCOUS_INTEGRATORS = ("explicit", "rkl2")
+# "symmetric": -(p_i + p_j) grad W of Eq. 17 (momentum conserving, zeroth-order inconsistent on
+# a disordered set); "corrected": -L_i (p_j - p_i) grad W (first-order consistent).
+PRESSURE_GRADIENTS = ("symmetric", "corrected")
+# "plain": sum (u_j - u_i) . grad W V_j of Eq. 6; "corrected": with the renormalisation L_i,
+# exact for a linear velocity on a strained lattice.
+VELOCITY_DIVERGENCES = ("plain", "corrected")
 
 
 class ConfigError(ValueError):
@@ -195,6 +201,13 @@ class Numerics:
     (CFL 3: 1.9e-2 and 2.4e-2 by 4 s). The bound 5e-3 sits ten times above the first group;
     CFL 2.5 (growth 5e-4 to 2e-3 by 4 s) is left to the accuracy bounds of the stability map.
     ``viscous_integrator`` picks how the viscous term is advanced (``VISCOUS_INTEGRATORS``).
+    ``viscous_regularisation`` is eps in the denominator ``r^2 + eps h^2`` of the viscous term
+    (Eq. 17: eps = 0.01). Being a fixed fraction of h it does not vanish under refinement at
+    fixed h/dx: on the h = 2 dx lattice it lowers the discrete Laplacian by 1.5 % at every dx
+    (1e-4: by 0.1 %, the lattice quadrature error of the kernel itself), so the verification
+    problems that measure the viscous operator's order run with 1e-4. ``pressure_gradient``
+    picks the pressure term (``PRESSURE_GRADIENTS``), ``velocity_divergence`` the
+    divergence of the continuity equation (``VELOCITY_DIVERGENCES``).
     """
 
     dx_m: float
@@ -212,8 +225,21 @@ class Numerics:
     wall_penetration_depth_dx: float = 0.5
     max_energy_growth: float | None = 5.0e-3
     viscous_integrator: str = "explicit"
+    viscous_regularisation: float = 0.01
+    pressure_gradient: str = "symmetric"
+    velocity_divergence: str = "plain"
 
     def __post_init__(self) -> None:
+        if self.pressure_gradient not in PRESSURE_GRADIENTS:
+            raise ConfigError(
+                f"pressure_gradient={self.pressure_gradient!r} is unknown; expected one of "
+                f"{PRESSURE_GRADIENTS}"
+            )
+        if self.velocity_divergence not in VELOCITY_DIVERGENCES:
+            raise ConfigError(
+                f"velocity_divergence={self.velocity_divergence!r} is unknown; expected one of "
+                f"{VELOCITY_DIVERGENCES}"
+            )
         if self.viscous_integrator not in VISCOUS_INTEGRATORS:
             raise ConfigError(
                 f"viscous_integrator={self.viscous_integrator!r} is unknown; expected one of "
@@ -230,6 +256,7 @@ class Numerics:
             "max_density_deviation": self.max_density_deviation,
             "max_mach": self.max_mach,
             "wall_penetration_depth_dx": self.wall_penetration_depth_dx,
+            "viscous_regularisation": self.viscous_regularisation,
         }
         for name, value in positive.items():
             if not (isinstance(value, int | float) and math.isfinite(value) and value > 0.0):
@@ -252,6 +279,11 @@ class Numerics:
     def h_m(self) -> float:
         """Smoothing length h = (h/dx) dx (SPEC §1.3: h = 2 dx)."""
         return self.h_over_dx * self.dx_m
+
+    @property
+    def viscous_eps2_m2(self) -> float:
+        """``eps h^2`` of the viscous denominator (Eq. 17)."""
+        return self.viscous_regularisation * self.h_m * self.h_m
 
     @property
     def support_m(self) -> float:

@@ -559,6 +559,9 @@ class RK4Integrator:
             pt.rho_w,
             wk.drho_w,
             self.numerics.viscous_integrator == "explicit",
+            num.viscous_eps2_m2,
+            num.pressure_gradient == "corrected",
+            num.velocity_divergence == "corrected",
             n,
         )
 
@@ -605,7 +608,10 @@ class RK4Integrator:
                 self.evaluate(first_stage=False)
             if body is not None:
                 nl = self.neighbours
-                body.loads(pt, wk.p, wk.uvx, wk.uvy, nl.start, nl.index, self.numerics.h_m, n)
+                num = self.numerics
+                body.loads(
+                    pt, wk.p, wk.uvx, wk.uvy, nl.start, nl.index, num.h_m, num.viscous_eps2_m2, n
+                )
                 body.stage(stage, _STAGE_SHIFT[min(stage, 2)], _STAGE_WEIGHT[stage], dt)
             rk4_update(
                 stage,
@@ -697,6 +703,7 @@ class RK4Integrator:
                 nl.start,
                 nl.index,
                 h,
+                num.viscous_eps2_m2,
                 lx,
                 ly,
                 n,
@@ -770,14 +777,16 @@ class RK4Integrator:
                 n,
             )
         if phy.shifting != "off":
-            fluid = pt.kind[:n] == KIND_FLUID
-            u_max = float(np.sqrt(np.max(pt.u[:n][fluid] ** 2 + pt.v[:n][fluid] ** 2, initial=0.0)))
+            # movable: owned fluid particles only (periodic images follow their sources)
+            fluid = np.zeros(len(pt), bool)
+            fluid[:n] = pt.kind[:n] == KIND_FLUID
+            u_max = float(np.sqrt(np.max(pt.u[fluid] ** 2 + pt.v[fluid] ** 2, initial=0.0)))
             if phy.shifting == "one_step":
                 steps = [(fluid, np.ones(len(pt), bool))]
             else:
                 grain = self.granular[np.maximum(pt.phase, 0)] & (pt.kind == KIND_FLUID)
                 ghost = pt.kind != KIND_FLUID
-                steps = [(grain[:n], grain | ghost), (fluid & ~grain[:n], np.ones(len(pt), bool))]
+                steps = [(grain & fluid, grain | ghost), (fluid & ~grain, np.ones(len(pt), bool))]
             self.last_shift = shift_particles(
                 pt.x,
                 pt.y,

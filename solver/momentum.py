@@ -2,7 +2,7 @@
 
 ``du_i/dt = -(1/rho_i) sum_j (p_i + p_j) grad_i W_ij V_j
             + (1/rho_i) sum_j [4 eta_i eta_j / (eta_i + eta_j)] (r_ij . grad_i W_ij)
-              / (r_ij^2 + 0.01 h^2) (u_i - u_j) V_j + g``.
+              / (r_ij^2 + eps h^2) (u_i - u_j) V_j + g`` (eps = 0.01 in the paper).
 Both pair terms are antisymmetric once multiplied by ``m_i = rho_i V_i``, so momentum is
 conserved between fluid particles. Each returns the contribution before division by rho_i.
 """
@@ -30,8 +30,12 @@ def harmonic_viscosity(eta_i: float, eta_j: float) -> float:
 
 @njit(inline="always", fastmath=True, cache=True)
 def viscous_pair(
-    eta_ij: float, fv: float, r2: float, h: float, du: float, dv: float
+    eta_ij: float, fv: float, r2: float, eps2: float, du: float, dv: float
 ) -> tuple[float, float]:
-    """Morris Laplacian pair term; ``r_ij . grad_i W_ij = (W'/r) r^2``, ``du = u_i - u_j``."""
-    c = eta_ij * fv * r2 / (r2 + 0.01 * h * h)
+    """Morris Laplacian pair term; ``r_ij . grad_i W_ij = (W'/r) r^2``, ``du = u_i - u_j``.
+
+    ``eps2`` is the regularisation of the denominator (paper Eq. 17: ``0.01 h^2``; see
+    ``Numerics.viscous_regularisation``).
+    """
+    c = eta_ij * fv * r2 / (r2 + eps2)
     return c * du, c * dv

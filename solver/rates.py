@@ -15,6 +15,7 @@ from .density_diffusion import NONE, diffusion_pair, includes, is_corrected
 from .kernels import dw_over_r
 from .momentum import harmonic_viscosity, pressure_pair, viscous_pair
 from .particles import KIND_FLUID
+from .renormalisation import guarded_inverse
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -59,6 +60,9 @@ def fluid_rates(
     rho_w: np.ndarray,
     drho_w: np.ndarray,
     viscous: bool,
+    eps2: float,
+    corrected_pressure: bool,
+    corrected_divergence: bool,
     n_owned: int,
 ) -> None:
     """Accelerations (Eq. 17), density rates (Eq. 6) and pore-water density rates (§1.9b A).
@@ -70,11 +74,19 @@ def fluid_rates(
     strain, ``drho_w/dt = -rho_w div + D^w``, where D^w is the frozen incremental diffusion of
     ``field_w`` (delta-rho_w) over the pore members (water, wet grains, ghosts). Without
     ``viscous`` the viscous term is left out (it is then integrated separately, see
-    :mod:`solver.super_time_stepping`).
+    :mod:`solver.super_time_stepping`); ``eps2`` regularises its denominator (Eq. 17).
+
+    Kernel-gradient correction (L_i built in the same pass): with ``corrected_pressure`` the
+    pressure term is the difference form ``-L_i sum_j (p_j - p_i) grad_i W_ij V_j / rho_i``
+    instead of the symmetric form of Eq. 17 (exact for a linear pressure, not momentum
+    conserving); with ``corrected_divergence`` the velocity divergence of Eq. 6 is
+    ``tr(L_i sum_j (u_j - u_i) grad_i W_ij V_j)``, exact for a linear velocity on any
+    arrangement, so a strained lattice no longer reads a uniform strain as a compression.
     """
     s2 = 4.0 * h * h
     diffuse = refresh_diffusion and mode != NONE and delta > 0.0
-    corrected = is_corrected(mode)
+    corrected_diffusion = is_corrected(mode)
+    corrected = corrected_pressure or corrected_divergence
     dcoef = delta * h * c0
     for i in prange(n_owned):
         if kind[i] != KIND_FLUID:
@@ -90,6 +102,15 @@ def fluid_rates(
         fi = field[i]
         fx = 0.0
         fy = 0.0
+        gpx = 0.0
+        gpy = 0.0
+        b11 = 0.0
+        b12 = 0.0
+        b22 = 0.0
+        sux = 0.0
+        suy = 0.0
+        svx = 0.0
+        svy = 0.0
         div = 0.0
         dsum = 0.0
         for k in range(nstart[i], nstart[i + 1]):
@@ -112,10 +133,28 @@ def fluid_rates(
                 uvj = uvx[j]
                 vvj = uvy[j]
                 etaij = 2.0 * etai
-            div += divergence_pair(ucx - ui, ucy - vi, fv, rx, ry)
-            px, py = pressure_pair(pi, p[j], fv, rx, ry)
+            if corrected:
+                b11 -= rx * rx * fv
+                b12 -= rx * ry * fv
+                b22 -= ry * ry * fv
+            if corrected_divergence:
+                du = (ucx - ui) * fv
+                dv = (ucy - vi) * fv
+                sux += du * rx
+                suy += du * ry
+                svx += dv * rx
+                svy += dv * ry
+            else:
+                div += divergence_pair(ucx - ui, ucy - vi, fv, rx, ry)
+            if corrected_pressure:
+                dp = (p[j] - pi) * fv
+                gpx += dp * rx
+                gpy += dp * ry
+                px, py = 0.0, 0.0
+            else:
+                px, py = pressure_pair(pi, p[j], fv, rx, ry)
             if viscous:
-                vx, vy = viscous_pair(etaij, fv, r2, h, ui - uvj, vi - vvj)
+                vx, vy = viscous_pair(etaij, fv, r2, eps2, ui - uvj, vi - vvj)
             else:
                 vx, vy = 0.0, 0.0
             fx += px + vx
@@ -128,7 +167,7 @@ def fluid_rates(
                     rx,
                     ry,
                     fv,
-                    corrected,
+                    corrected_diffusion,
                 )
             if diffuse_w and pore_member[j]:
                 dsum_w += diffusion_pair(
@@ -150,6 +189,13 @@ def fluid_rates(
             diffusion[i] = dcoef * dsum
         elif refresh_diffusion:
             diffusion[i] = 0.0
+        if corrected:
+            l11, l12, l22 = guarded_inverse(b11, b12, b22)
+            if corrected_pressure:
+                fx -= l11 * gpx + l12 * gpy
+                fy -= l12 * gpx + l22 * gpy
+            if corrected_divergence:
+                div = l11 * sux + l12 * (suy + svx) + l22 * svy
         inv_rho = 1.0 / rho[i]
         ax[i] = fx * inv_rho + gx
         ay[i] = fy * inv_rho + gy

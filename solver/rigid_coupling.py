@@ -58,6 +58,7 @@ def ghost_reactions(
     nstart: np.ndarray,
     nindex: np.ndarray,
     h: float,
+    eps2: float,
     fx: np.ndarray,
     fy: np.ndarray,
     n_owned: int,
@@ -65,7 +66,7 @@ def ghost_reactions(
     """Force (N/m) that each body ghost s takes from its fluid neighbours f (SPEC §3 F_h).
 
     Minus the force the pair (f, s) adds to f in :func:`solver.rates.fluid_rates`:
-    ``V_f [-(p_f + p_s) grad_f W V_s + 2 eta_f (r.grad W)/(r^2 + 0.01 h^2) (u_f - u_s^v) V_s]``
+    ``V_f [-(p_f + p_s) grad_f W V_s + 2 eta_f (r.grad W)/(r^2 + eps2) (u_f - u_s^v) V_s]``
     with ``r = r_f - r_s`` and ``V_f = m_f / rho_f`` of the stage. Other particles get zero.
     """
     s2 = 4.0 * h * h
@@ -87,7 +88,7 @@ def ghost_reactions(
                 continue
             fv = dw_over_r(np.sqrt(r2), h) * vol[s]
             px, py = pressure_pair(p[f], p[s], fv, rx, ry)
-            vx, vy = viscous_pair(2.0 * eta[f], fv, r2, h, u[f] - uvx[s], v[f] - uvy[s])
+            vx, vy = viscous_pair(2.0 * eta[f], fv, r2, eps2, u[f] - uvx[s], v[f] - uvy[s])
             sx += vol[f] * (px + vx)
             sy += vol[f] * (py + vy)
         fx[s] = -sx
@@ -189,6 +190,7 @@ class RigidCoupler:
         nstart: np.ndarray,
         nindex: np.ndarray,
         h: float,
+        eps2: float,
         n_owned: int,
     ) -> tuple[np.ndarray, np.ndarray]:
         """Hydrodynamic force (n_bodies, 2) and torque about the current centroid (n_bodies,)
@@ -209,6 +211,7 @@ class RigidCoupler:
             nstart,
             nindex,
             h,
+            eps2,
             self.fx,
             self.fy,
             n_owned,

@@ -66,6 +66,7 @@ def viscous_rates(
     nstart: np.ndarray,
     nindex: np.ndarray,
     h: float,
+    eps2: float,
     ax: np.ndarray,
     ay: np.ndarray,
     n_owned: int,
@@ -93,7 +94,7 @@ def viscous_rates(
                 etaij = 2.0 * eta[i]
                 du = u[i] - uvx[j]
                 dv = v[i] - uvy[j]
-            vx, vy = viscous_pair(etaij, fv, r2, h, du, dv)
+            vx, vy = viscous_pair(etaij, fv, r2, eps2, du, dv)
             fx += vx
             fy += vy
         ax[i] = fx / rho[i]

@@ -23,6 +23,7 @@ from cases.analytic import (
     mu_i_viscosity,
     poiseuille_startup,
     standing_wave_frequency,
+    standing_wave_frequency_compressible,
     standing_wave_viscous_decay_rate,
     taylor_green,
     taylor_green_kinetic_energy_ratio,
@@ -341,6 +342,37 @@ def test_standing_wave_limits() -> None:
         g * k2 * np.tanh(k2 * 0.15), rel=1e-14
     )
     assert standing_wave_viscous_decay_rate(k2, 1e-6) == pytest.approx(2e-6 * k2**2, rel=1e-14)
+
+
+def test_compressible_standing_wave_against_a_shooting_solution() -> None:
+    """The closed form of the weakly compressible dispersion relation against an independent
+    integration of its ODE: ``c^2 Y'' - g Y' + (omega^2 - c^2 k^2) Y = 0`` from the bed
+    (Y = 1, Y' = 0) must meet the surface condition ``omega^2 Y = g Y'`` at the root."""
+    from scipy.integrate import solve_ivp
+
+    g, k, d, c = 9.81, np.pi, 0.5, 22.0
+    omega = standing_wave_frequency_compressible(k, d, c, g)
+
+    def surface_residual(w: float) -> float:
+        sol = solve_ivp(
+            lambda _y, s: [s[1], (g * s[1] - (w * w - c * c * k * k) * s[0]) / (c * c)],
+            (0.0, d),
+            [1.0, 0.0],
+            rtol=1e-12,
+            atol=1e-14,
+        )
+        y_d, dy_d = sol.y[:, -1]
+        return (w * w * y_d - g * dy_d) / (g * dy_d)
+
+    assert abs(surface_residual(omega)) < 1e-8
+    # a 1e-4 change of omega moves the residual by far more than that tolerance
+    assert abs(surface_residual(omega * (1 + 1e-4))) > 1e-5
+    # compressibility lowers the frequency (by 4.0e-4 here) and vanishes as c grows
+    incompressible = float(standing_wave_frequency(k, d, g))
+    assert omega / incompressible - 1 == pytest.approx(-4.04e-4, rel=0.01)
+    assert standing_wave_frequency_compressible(k, d, 1e5, g) == pytest.approx(
+        incompressible, rel=1e-8
+    )
 
 
 RHEOLOGY = {"d_s": 5e-4, "rho_star": RHO_G, "mu1": MU1, "mu2": MU2, "I0": I0}

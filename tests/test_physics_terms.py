@@ -6,6 +6,7 @@ import pytest
 from solver.config import ConfigError, Numerics, Physics
 from solver.eos import pressure, pressure_array
 from solver.integrator import RK4Integrator, time_step
+from solver.kernels import dw_over_r
 from solver.momentum import harmonic_viscosity, pressure_pair, viscous_pair
 from solver.particles import KIND_FLUID, KIND_GHOST, make_particles
 from solver.renormalisation import guarded_inverse, min_eigenvalue
@@ -46,8 +47,8 @@ def test_pair_terms_are_antisymmetric_and_the_harmonic_mean_is_right():
     assert harmonic_viscosity(0.02, 0.001) == pytest.approx(4 * 0.02 * 0.001 / 0.021)
     assert harmonic_viscosity(0.0, 0.0) == 0.0
     h, r2 = 0.02, rx * rx + ry * ry
-    va = viscous_pair(0.04, fv, r2, h, 1.0, 0.0)
-    vb = viscous_pair(0.04, fv, r2, h, -1.0, 0.0)
+    va = viscous_pair(0.04, fv, r2, 0.01 * h * h, 1.0, 0.0)
+    vb = viscous_pair(0.04, fv, r2, 0.01 * h * h, -1.0, 0.0)
     assert va[0] < 0 and np.allclose(va, [-v for v in vb])  # decelerates the faster particle
 
 
@@ -184,3 +185,86 @@ def test_momentum_is_conserved_between_fluid_particles():
     assert np.abs(total).max() < 1e-12 * scale
     # continuity conserves nothing pairwise, but its discrete divergence of a uniform
     # velocity field must vanish: shift all velocities and compare
+
+
+def _lattice(h_over_dx: float, strain: float = 1.0) -> tuple[np.ndarray, np.ndarray, float, float]:
+    """Offsets r_i - r_j of the neighbours of a lattice particle (dx = 1, stretched by
+    ``strain`` in x and 1/strain in y) within the support, and h."""
+    h = h_over_dx
+    n = int(3 * h / min(strain, 1 / strain)) + 2
+    i, j = np.meshgrid(np.arange(-n, n + 1), np.arange(-n, n + 1))
+    rx, ry = (i * strain).ravel(), (j / strain).ravel()
+    r = np.hypot(rx, ry)
+    keep = (r > 0) & (r < 2 * h)
+    return rx[keep], ry[keep], h, 1.0
+
+
+@pytest.mark.parametrize("h_over_dx", [1.5, 2.0, 2.5])
+def test_viscous_regularisation_biases_the_laplacian_at_every_resolution(h_over_dx):
+    """The Morris Laplacian of u = y^2 (exact 2) on a lattice, from the solver's pair term.
+
+    The regularisation eps h^2 is a fixed fraction of h, so this lattice sum (independent of
+    dx at fixed h/dx) is the bias a refinement study sees: 0.01 h^2 (Eq. 17) lowers it by
+    1.5 % at every h/dx, 1e-4 h^2 leaves only the lattice quadrature error (measured 0.27 %,
+    0.09 %, 0.02 % at h/dx 1.5, 2, 2.5)."""
+    rx, ry, h, vol = _lattice(h_over_dx)
+    bias = {}
+    for eps in (0.01, 1e-4):
+        total = 0.0
+        for x, y in zip(rx, ry, strict=True):
+            r2 = x * x + y * y
+            fv = dw_over_r(np.sqrt(r2), h) * vol
+            # u_i - u_j with u = y^2 at the origin; eta_ij = 2 eta = 1: exact sum eta lap u = 1
+            total += viscous_pair(1.0, fv, r2, eps * h * h, -(y * y), 0.0)[0]
+        bias[eps] = total - 1.0
+    assert bias[0.01] == pytest.approx(-0.015, abs=0.002)
+    assert abs(bias[1e-4]) < 0.003
+
+
+def test_corrected_divergence_and_pressure_are_exact_on_a_strained_lattice():
+    """A uniform strain u = (a x, -a y) is divergence free and a linear pressure has a
+    uniform gradient; on a lattice stretched 1.8x the plain SPH divergence reads a
+    compression, the corrected one (and the corrected pressure term) are exact."""
+    dx, a, gp = 0.01, 2.0, 300.0
+    xs = np.arange(-10, 11) * dx * 1.8
+    ys = np.arange(-10, 11) * dx / 1.8
+    X, Y = np.meshgrid(xs, ys)
+    pts = np.column_stack([X.ravel(), Y.ravel()])
+    centre = int(np.argmin(np.hypot(pts[:, 0], pts[:, 1])))
+    rates = {}
+    for form in ("plain", "corrected"):
+        num = Numerics(
+            dx_m=dx,
+            c0_m_s=10.0,
+            velocity_divergence=form,
+            pressure_gradient=("corrected" if form == "corrected" else "symmetric"),
+        )
+        # a linear pressure p = gp x through the linear EOS
+        rho = 1000.0 + gp * pts[:, 0] / num.c0_m_s**2
+        pt = make_particles(
+            pts,
+            np.zeros(len(pts), int),
+            np.array([1000.0]),
+            np.array([0.0]),
+            dx,
+            np.zeros((0, 2)),
+            np.zeros((0, 2)),
+            rho_init=rho,
+        )
+        pt.u[:], pt.v[:] = a * pts[:, 0], -a * pts[:, 1]
+        integ = RK4Integrator(
+            pt,
+            Physics(density_diffusion="none", gravity_m_s2=(0.0, 0.0)),
+            num,
+            (-0.3, 0.3, -0.3, 0.3),
+        )
+        integ.evaluate(first_stage=True)
+        i = int(np.flatnonzero(integ.particles.ids == centre)[0])
+        wk = integ.work
+        rates[form] = (wk.drho[i], wk.ax[i] * integ.particles.rho[i], wk.ay[i])
+    # plain: a spurious rate of density of 0.045 rho a at a 1.8x strain (measured); a tenth of
+    # that bounds it from below. Corrected: round-off.
+    assert abs(rates["plain"][0]) > 0.0045 * 1000.0 * a
+    assert abs(rates["corrected"][0]) < 1e-9 * 1000.0 * a
+    assert rates["corrected"][1] == pytest.approx(-gp, rel=1e-9)
+    assert abs(rates["corrected"][2]) < 1e-9

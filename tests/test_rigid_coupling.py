@@ -96,7 +96,15 @@ def test_body_load_is_minus_what_the_body_does_to_the_fluid(eta):
     integ.evaluate(first_stage=True)
     nl, wk, p = integ.neighbours, integ.work, integ.particles
     force, torque = integ.coupler.loads(
-        p, wk.p, wk.uvx, wk.uvy, nl.start, nl.index, integ.numerics.h_m, integ.n_owned
+        p,
+        wk.p,
+        wk.uvx,
+        wk.uvy,
+        nl.start,
+        nl.index,
+        integ.numerics.h_m,
+        integ.numerics.viscous_eps2_m2,
+        integ.n_owned,
     )
     f = p.kind == 0
     n = len(p)

@@ -41,12 +41,20 @@ class ChannelFlow(Case):
         "paper": Tier(0.0025, 0.5, "L/40"),
     }
     convergence_metrics = ("u_l2_rel_max", "u_linf_rel_max")
-    # What the method can do: the Morris Laplacian is second order on a regular lattice, the
-    # no-slip ghost velocity (2 u_w - Shepard mean) is first order at the wall, and the
-    # compressibility (Ma = 0.05) and density-diffusion errors set a floor under refinement.
+    # The Morris Laplacian's truncation error on the lattice is O(dx^2) at fixed h/dx: second
+    # order in the interior. Its regularisation 0.01 h^2 (Eq. 17) is a fixed fraction of h and
+    # lowered the operator by 1.5 % at every dx, which was the floor of these studies (orders
+    # 0.44 / 0.58 on the finest pair); with 1e-4 what remains is the lattice quadrature error of
+    # the kernel's second moment, 8e-4 of the operator at h/dx = 2, below the errors studied.
+    # The parallel flow keeps the lattice regular and the density uniform, so neither the
+    # compressibility nor the diffusion enters. The no-slip ghost velocity (2 u_w - Shepard
+    # mean) is not exact for a curved profile: it perturbs the Laplacian only within h of the
+    # wall, where the Dirichlet Green's function is itself O(h), so the interior sees O(h^2)
+    # (L2 measured 2.0-2.3 from L/10 to L/40); the largest error sits in the wall rows and
+    # converges between first and second order (measured 1.3-2.2).
     expected_order = {
-        "u_l2_rel_max": (1.0, 2.0, "first-order wall, second-order interior"),
-        "u_linf_rel_max": (1.0, 2.0, "largest error next to the walls"),
+        "u_l2_rel_max": (1.5, 2.5, "second-order Laplacian, wall error confined to h"),
+        "u_linf_rel_max": (1.0, 2.5, "largest error in the wall rows"),
     }
     # resolutions of the convergence study that `validate` runs at each tier (L = 0.1 m)
     convergence_dx = {
@@ -71,6 +79,8 @@ class ChannelFlow(Case):
             "c0": 2.0,
             "cfl": 1.25,
             "viscous_integrator": "explicit",
+            "viscous_regularisation": 1e-4,
+            "h_over_dx": 2.0,
             "delta": 0.1,
             "density_diffusion": "incremental_same_phase",
         }
@@ -93,7 +103,7 @@ class ChannelFlow(Case):
     def build(self, params: Mapping[str, Any]) -> Scene:
         dx, L, lx = params["dx"], params["L"], params["length_x"]
         walls = [Wall(np.array([[0.0, 0.0], [lx, 0.0]])), Wall(np.array([[lx, L], [0.0, L]]))]
-        ghosts = build_ghosts(walls, dx)
+        ghosts = build_ghosts(walls, dx, n_layers=int(np.ceil(2.0 * params["h_over_dx"])))
         pts = lattice_points(np.array([[0, 0], [lx, 0], [lx, L], [0, L]]), dx, walls)
         phase = (pts[:, 1] >= params["interface"]).astype(int)
         rho0 = np.array([params["rho_lower"], params["rho_upper"]])

@@ -15,8 +15,13 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+from scipy.optimize import curve_fit
 
-from cases.analytic import standing_wave_frequency, standing_wave_viscous_decay_rate
+from cases.analytic import (
+    standing_wave_frequency,
+    standing_wave_frequency_compressible,
+    standing_wave_viscous_decay_rate,
+)
 from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
 from cases.probes import WaveGauges
 from solver.config import Phase, Physics
@@ -34,6 +39,32 @@ def zero_crossing_frequency(t: np.ndarray, s: np.ndarray) -> float:
         return math.nan
     tc = t[k] - s[k] * (t[k + 1] - t[k]) / (s[k + 1] - s[k])
     return math.pi / float(np.mean(np.diff(tc)))
+
+
+def fit_damped_cosine(t: np.ndarray, s: np.ndarray, omega_guess: float) -> dict[str, float]:
+    """Least-squares fit of ``A e^{-gamma t} cos(omega t + phi) + c`` to a gauge signal.
+
+    Unlike the spacing of zero crossings, the fit uses every sample and takes the mean offset
+    ``c`` (the settled surface) apart from the oscillation, so an offset does not bias omega.
+    NaN entries when the fit does not converge.
+    """
+    ok = np.isfinite(s)
+    t, s = t[ok], s[ok]
+    nan = {"omega": math.nan, "gamma": math.nan, "amplitude": math.nan, "offset": math.nan}
+    if len(t) < 8 or not np.ptp(s) > 0.0:
+        return nan
+
+    def model(tt: np.ndarray, a: float, g: float, w: float, ph: float, c: float) -> np.ndarray:
+        return a * np.exp(-g * tt) * np.cos(w * tt + ph) + c
+
+    try:
+        p, _ = curve_fit(model, t, s, p0=[s[0], 0.0, omega_guess, 0.0, 0.0], maxfev=20000)
+    except RuntimeError:
+        return nan
+    a, g, w, _, c = (float(v) for v in p)
+    if a < 0.0:
+        a = -a
+    return {"omega": abs(w), "gamma": g, "amplitude": a, "offset": c}
 
 
 def peak_decay_rate(t: np.ndarray, s: np.ndarray, omega: float) -> tuple[float, float]:
@@ -63,11 +94,17 @@ class StandingWave(Case):
         "standard": Tier(0.01, 4.0, "dx = 0.01 m, three periods"),
         "paper": Tier(0.005, 4.0, "dx = 0.005 m"),
     }
-    convergence_metrics = ("omega_relerr",)
-    # The frequency error mixes the O(dx) surface representation with O(Ma^2) compressibility
-    # (Ma = sqrt(g d)/c0 = 0.1): about first order until the compressibility floor.
-    expected_order = {"omega_relerr": (0.5, 2.0, "surface resolution, then the Ma^2 floor")}
-    convergence_dx = {"standard": (0.04, 0.02, 0.01), "paper": (0.02, 0.01, 0.005)}
+    # Against the model's own linear theory (weak compressibility included: -4.0e-4 at c0 =
+    # 22 m/s) and with the frequency fitted to the whole gauge record, what is left is the
+    # discretisation: the free surface of a truncated kernel sits O(dx) from the last particle
+    # row, so at least first order is expected. Measured 0.62 / 0.67 / 0.52 % at dx 0.04 /
+    # 0.02 / 0.01 m: a floor near 0.5 % not yet explained (it grows with c0 and with a smaller
+    # delta, and the amplitude grows slowly), so this study fails its band until it is found.
+    # dx = 0.04 m is left out: the 10 mm amplitude is a quarter spacing and the surface
+    # detection reads 27 mm at t = 0.
+    convergence_metrics = ("omega_relerr_model",)
+    expected_order = {"omega_relerr_model": (1.0, 2.0, "O(dx) free surface of the kernel")}
+    convergence_dx = {"standard": (0.02, 0.01, 0.005), "paper": (0.01, 0.005, 0.0025)}
 
     def default_parameters(self) -> dict[str, Any]:
         return {
@@ -181,6 +218,16 @@ class StandingWave(Case):
         omega = zero_crossing_frequency(t, sig)
         metrics["omega_rad_s"] = omega
         metrics["omega_relerr"] = abs(omega / omega_th - 1.0)
+        # the model's own linear theory (weak compressibility at this c0) and the fitted signal
+        omega_model = standing_wave_frequency_compressible(
+            k, params["depth"], params["c0"], params["gravity"]
+        )
+        fit = fit_damped_cosine(t, sig, omega_th)
+        metrics["omega_model_rad_s"] = omega_model
+        metrics["omega_fit_rad_s"] = fit["omega"]
+        metrics["omega_relerr_model"] = abs(fit["omega"] / omega_model - 1.0)
+        metrics["decay_rate_fit_per_s"] = fit["gamma"]
+        metrics["surface_offset_m"] = fit["offset"]
         rate, ratio = peak_decay_rate(t, sig, omega)
         metrics["decay_rate_per_s"] = rate
         metrics["amplitude_ratio_last_first"] = ratio

@@ -1,12 +1,24 @@
 """Taylor-Green vortex in a doubly periodic square (SPEC §6.4): a verification case.
 
-Tests the viscous operator and the particle disorder that a decaying vortex produces: without
-particle shifting (not yet in the solver) the lattice clumps along the stagnation lines where
-the pressure is lowest, and the error grows sharply after the first ~0.2 s; that is reported,
-not hidden. The
-reference is the exact incompressible solution; the weakly-compressible start sets the density
-from the exact pressure through the EOS. Velocities are compared at each particle's own
-position, kinetic energy against ``exp(2bt)``.
+Tests the viscous operator and the particle disorder that a decaying vortex produces. The
+hyperbolic points strain the lattice (by e^{2 pi U t}: 3.5x by 0.2 s), and three things set an
+error floor that no refinement removes, each measured at 50 x 50 (u L2 error at 0.2 s, kinetic
+energy error at 0.5 s; closing note of the convergence work):
+
+* the plain SPH divergence of Eq. 6 reads the uniform strain of a stretched lattice as a
+  compression, so the mean density and pressure drift up (8x the dynamic pressure by 0.2 s)
+  and the symmetric pressure term turns that offset into noise: 8 % / 50 %, every dx;
+  ``velocity_divergence = "corrected"`` (kernel-gradient correction) removes it: 1.3 % / 12 %;
+* the shifting of Eq. 31 at the paper's strength (0.5 U h dt) is too weak to re-order the
+  lattice before it breaks up between 0.1 and 0.3 s; at the delta+-SPH strength (coefficient 4,
+  cap 0.25 dx) 1.4 % / 0.6 %;
+* the regularisation 0.01 h^2 of the viscous term lowers the viscosity by 1.5 % at every dx
+  (``viscous_regularisation`` = 1e-4 here).
+
+The validation matrix keeps the paper's scheme (no shifting, plain divergence) as the
+contrast. The reference is the exact incompressible solution; the weakly-compressible start
+sets the density from the exact pressure through the EOS. Velocities are compared at each
+particle's own position, kinetic energy against ``exp(2bt)``.
 """
 
 from __future__ import annotations
@@ -24,6 +36,7 @@ from cases.probes import Snapshots
 from solver.config import Phase, Physics
 from solver.geometry import lattice_points
 from solver.particles import make_particles
+from solver.shifting import ShiftingParameters
 from solver.simulation import Observer, RunSummary, Scene
 
 
@@ -37,12 +50,17 @@ class TaylorGreen(Case):
         "paper": Tier(1.0 / 100, 1.0, "100 x 100"),
     }
     convergence_metrics = ("u_l2_rel_max", "ke_relerr_max")
-    # Without particle shifting the lattice disorders, which no refinement at fixed h/dx
-    # removes: no order is expected over the whole run (SPEC §6.4 asks for shifting on/off).
+    # Second order is what the operators give on a lattice that shifting keeps near-regular
+    # (O(dx^2) truncation of the corrected divergence, the Laplacian and the symmetric pressure
+    # term at fixed h/dx, with the lattice quadrature floor 8e-4 of the viscous operator below
+    # the errors studied). The coarsest grid (25 per side) is pre-asymptotic in the 0.2-0.3 s
+    # lattice transient, which can make the fitted order exceed 2; the kinetic-energy error is a
+    # maximum over time of a signed error, so its order can fall below the velocity's.
     expected_order = {
-        "u_l2_rel_max": (0.0, 2.0, "disorder without shifting saturates it"),
-        "ke_relerr_max": (0.0, 2.0, "disorder without shifting saturates it"),
+        "u_l2_rel_max": (1.5, 3.0, "second-order operators on a shifted lattice"),
+        "ke_relerr_max": (1.5, 3.0, "follows the velocity error once the transient resolves"),
     }
+    validation_matrix = ({}, {"shifting": False, "velocity_divergence": "plain"})
     convergence_dx = {"standard": (1.0 / 25, 1.0 / 50, 1.0 / 100)}
 
     def default_parameters(self) -> dict[str, Any]:
@@ -56,6 +74,16 @@ class TaylorGreen(Case):
             "c0": 10.0,
             "cfl": 1.25,
             "viscous_integrator": "explicit",
+            "viscous_regularisation": 1e-4,
+            "h_over_dx": 2.0,
+            "shifting": True,
+            # delta+-SPH strength (Sun et al. 2017): dr = -CFL Ma (2h)^2 grad C, i.e. 4 in the
+            # c U_max h dt of Eq. 31 (the paper's 0.5 is 8x weaker and lets the strained
+            # lattice of the hyperbolic points break up between 0.1 and 0.3 s)
+            "shifting_coefficient": 4.0,
+            "shifting_max_dx": 0.25,
+            "pressure_gradient": "symmetric",
+            "velocity_divergence": "corrected",
             "delta": 0.1,
             "density_diffusion": "incremental_same_phase",
             "output_dt": 0.1,
@@ -90,7 +118,11 @@ class TaylorGreen(Case):
             rho_init=rho,
         )
         pt.u[:], pt.v[:] = u, v
-        physics = Physics(density_diffusion=params["density_diffusion"], gravity_m_s2=(0.0, 0.0))
+        physics = Physics(
+            density_diffusion=params["density_diffusion"],
+            gravity_m_s2=(0.0, 0.0),
+            shifting="one_step" if params["shifting"] else "off",
+        )
         numerics = numerics_from(params)
         return Scene(
             pt,
@@ -101,6 +133,9 @@ class TaylorGreen(Case):
             [Phase("fluid", params["rho0"], eta)],
             name=self.name,
             periodic=(True, True),
+            shifting=ShiftingParameters(
+                coefficient=params["shifting_coefficient"], max_shift_dx=params["shifting_max_dx"]
+            ),
         )
 
     def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
