@@ -43,6 +43,17 @@ class SlopeBasin(Case):
         "paper": Tier(0.005, 3.0, "40 rows over the depth, 3 s"),
     }
     variants = {"slope-35": {"slope_deg": 35.0}, "slope-45": {"slope_deg": 45.0}}
+    # At rest the symmetric pressure term is exact for a linear pressure on the interior
+    # lattice, so what is left comes from the boundaries: the free surface of a truncated
+    # kernel and the slanted wall, which a Cartesian lattice meets 0.65-0.71 dx away, are each
+    # represented to O(dx), and the spurious currents they drive scale with that pressure
+    # error. First order is expected; above it, a coarse grid that is pre-asymptotic.
+    convergence_metrics = ("particle_p_l2_rel_final", "max_speed_m_s")
+    expected_order = {
+        "particle_p_l2_rel_final": (0.7, 2.5, "O(dx) free surface and slanted wall"),
+        "max_speed_m_s": (0.7, 2.5, "currents driven by the O(dx) boundary pressure error"),
+    }
+    convergence_dx = {"standard": (0.02, 0.01, 0.005)}
     validation_matrix = (
         {"slope_deg": 35.0, "initial_state": "hydrostatic"},
         {"slope_deg": 45.0, "initial_state": "hydrostatic"},
