@@ -102,10 +102,11 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def _print_result(result: dict, out: Path) -> None:
+    wall = result.get("_reused") or f"{result['wall_s']:.1f} s wall"
     print(
         f"{result['case']} [{result['tier']}] {result['variant']}: status {result['status']}, "
         f"{result['n_particles']} particles, {result['n_steps']} steps, "
-        f"{result['wall_s']:.1f} s wall -> {out / 'result.json'}"
+        f"{wall} -> {out / 'result.json'}"
     )
     if result.get("failure"):
         print(f"  {result['failure']}")

@@ -27,6 +27,7 @@ import numpy as np
 
 import solver
 from cases.case import Case, CaseError
+from cases.inputs import changed_inputs, input_digests
 from cases.vtk import VtkSnapshots
 from solver.diagnostics import SimulationError
 from solver.simulation import (
@@ -75,12 +76,39 @@ def solver_fingerprint() -> str:
 
 
 def input_hash(case: Case, params: Mapping[str, Any]) -> str:
-    """Identity of a run: case, every parameter and the solver source."""
+    """Identity of a run: case, every parameter, the solver source and every other input a
+    result depends on (case modules, reference data, package versions: cases.inputs)."""
     blob = json.dumps(
-        {"case": case.name, "params": _jsonable(params), "solver": solver_fingerprint()},
+        {
+            "case": case.name,
+            "params": _jsonable(params),
+            "solver": solver_fingerprint(),
+            "inputs": input_digests(case),
+        },
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def reuse_note(result: Mapping[str, Any]) -> str:
+    """``reused (inputs unchanged since <commit>, <date>)`` for a result served from disk."""
+    commit = str(result.get("git_commit") or "unknown")
+    short = commit[:10] + ("-dirty" if commit.endswith("-dirty") else "")
+    return f"reused (inputs unchanged since {short}, {str(result.get('started_utc', '?'))[:10]})"
+
+
+def stale_result(
+    case: Case, params: Mapping[str, Any], out_dir: Path
+) -> tuple[dict[str, Any], list[str]] | None:
+    """The ``result.json`` in ``out_dir`` made from *other* inputs, with the input groups that
+    changed since (``cases.inputs.changed_inputs``); None when there is none or it is current."""
+    path = Path(out_dir) / "result.json"
+    if not path.exists():
+        return None
+    old = json.loads(path.read_text())
+    if old.get("input_hash") == input_hash(case, params):
+        return None
+    return old, changed_inputs(old.get("inputs"), input_digests(case))
 
 
 def variant_tag(case: Case, params: Mapping[str, Any], tier: str) -> str:
@@ -192,6 +220,7 @@ def run_case(
     digest = input_hash(case, params)
     result_path = out_dir / "result.json"
     if not force and (old := recorded_result(case, params, out_dir)) is not None:
+        old["_reused"] = reuse_note(old)  # "_" keys stay out of the store (reports.store)
         return old
     if not (np.isfinite(checkpoint_every_s) and checkpoint_every_s >= 0.0):
         raise CaseError(f"checkpoint_every_s must be >= 0 s (0: never), got {checkpoint_every_s}")
@@ -214,7 +243,7 @@ def run_case(
     except CheckpointError as err:
         if saved is None:
             raise
-        # same inputs, other observers: the case code and --vtk are not in the input hash
+        # same inputs, other observers: --vtk is not in the input hash
         _discard(ckpt_path, err)
         saved = None
         scene, observers, summary, failure = _simulate(*run, None)
@@ -256,6 +285,7 @@ def run_case(
         "solver_fingerprint": solver_fingerprint(),
         "git_commit": git_commit(),
         "input_hash": digest,
+        "inputs": input_digests(case),
         "started_utc": started,
         "resumed_at_t": saved.t if saved is not None else None,
         "machine": {

@@ -25,7 +25,14 @@ import numpy as np
 import pandas as pd
 
 from cases.case import Case, CaseError, parse_sets
-from cases.harness import DEFAULT_RUNS, recorded_result, run_case, variant_tag, write_json_atomic
+from cases.harness import (
+    DEFAULT_RUNS,
+    recorded_result,
+    run_case,
+    stale_result,
+    variant_tag,
+    write_json_atomic,
+)
 from cases.metrics import nrmse_range
 from cases.registry import get_case
 from cases.stability import grid_points, parse_grid
@@ -147,6 +154,14 @@ def trade_study(
             else recorded_result(case, params, out)
         )
         points.append(_point(dx, combo, out, params, result, getattr(case, "trade_metrics", ())))
+        if result is None and (stale := stale_result(case, params, out)) is not None:
+            # a run of other inputs is not this point: say so rather than use or hide it
+            old, changed = stale
+            points[-1]["note"] = (
+                f"recorded at commit {str(old.get('git_commit', 'unknown'))[:10]} "
+                f"({str(old.get('started_utc', '?'))[:10]}) with other inputs "
+                f"({', '.join(changed)} changed); not used"
+            )
     ref_point = None
     if reference:
         finest = min(dxs)
@@ -241,6 +256,11 @@ def format_study(study: Mapping[str, Any]) -> str:
             f"{p['dx']:7.4g} {label[:40]:40s} {p['status']:9s} {p['wall_s']:8.1f} "
             f"{p['wall_s_per_simulated_s']:8.1f}{errs}"
         )
+    lines += [
+        f"  dx={p['dx']:g} {', '.join(f'{k}={v}' for k, v in p['params'].items())}: {p['note']}"
+        for p in study["points"]
+        if p.get("note")
+    ]
     return "\n".join(lines)
 
 
