@@ -14,6 +14,7 @@ from pathlib import Path
 
 from cases.case import Case, CaseError, parse_sets
 from cases.convergence import converge, format_study
+from cases.criteria import run_outcomes
 from cases.declarative import load_case_file
 from cases.gate import DEFAULT_SELF_REFERENCE, DEFAULT_THRESHOLDS, main_check
 from cases.harness import (
@@ -227,15 +228,21 @@ def cmd_validate(args: argparse.Namespace) -> int:
     # on a cluster a task uses all of its worker's numba threads (0), set by NUMBA_NUM_THREADS
     threads = 0 if args.scheduler else max(1, (os.cpu_count() or 1) // jobs)
     n_unstable = 0
+    done: list[dict] = []
+    bar = _progress_bar(len(tasks), args.quiet)
 
     def report(result: dict) -> None:
         nonlocal n_unstable
         record_result(result, args.history)
         n_unstable += result["status"] == "unstable"
-        print(
-            f"{result['case']} [{args.tier}] dx={result['dx']:g} {result['variant']}: "
-            f"{result['status']} ({result['wall_s']:.1f} s)",
-            flush=True,
+        done.append(result)
+        (outcome,) = run_outcomes([result])
+        took = result.get("_reused") or f"{result['wall_s']:.1f} s"
+        bar.update(1)
+        bar.write(
+            f"[{len(done)}/{len(tasks)}] {result['case']} [{args.tier}] dx={result['dx']:g} "
+            f"{result['variant']}: {result['status']}, {outcome.outcome} ({took})",
+            file=sys.stdout,
         )
 
     calls = [
@@ -300,11 +307,44 @@ def cmd_validate(args: argparse.Namespace) -> int:
         if args.scheduler
         else f"with {jobs} worker(s) x {threads} thread(s)"
     )
+    bar.close()
     print(
         f"validate: done, {len(tasks)} run(s) {where}; "
         f"{n_unstable} stopped by their stability checks, as recorded in their results"
     )
-    return 0
+    summary, n_unexpected = validate_summary(done)
+    print(summary)
+    return 1 if n_unexpected else 0
+
+
+def _progress_bar(total: int, quiet: bool):
+    """N/M counter with the overall ETA on stderr (tqdm); its write() prints the run lines."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="run", desc="validate", file=sys.stderr, disable=quiet)
+
+
+def validate_summary(results: list[dict]) -> tuple[str, int]:
+    """The closing summary of validate (runs, reused, passed, failed by kind, the unexpected
+    ones by name) and the number of unexpected failures, which sets the exit status."""
+    outcomes = [run_outcomes([r])[0] for r in results]  # each run judged alone
+    n = Counter(o.outcome for o in outcomes)
+    n_failed = n["expected-fail"] + n["reported"] + n["unexpected-fail"]
+    lines = [
+        f"validate summary: {len(results)} run(s), "
+        f"{sum(bool(r.get('_reused')) for r in results)} reused; {n['passed']} passed, "
+        f"{n_failed} failed: {n['expected-fail']} expected-fail, {n['reported']} below a "
+        f"paper value (reported, not gated), {n['unexpected-fail']} unexpected-fail"
+    ]
+    for o in outcomes:
+        if o.outcome in ("unexpected-fail", "reported"):
+            what = "; ".join(
+                f"{v.criterion.name} ({v.value if v.margin is None else f'{v.value:.4g}'})"
+                for v in o.failed
+                if v.verdict == "fail"
+            )
+            lines.append(f"  {o.outcome}: {o.key}: {what}")
+    return "\n".join(lines), n["unexpected-fail"]
 
 
 def cmd_report(args: argparse.Namespace) -> int:
