@@ -20,6 +20,7 @@ from reports.figures import (
     stability,
     stratified_column,
     trade,
+    verdicts,
 )
 from reports.figures.common import table
 from reports.store import default_history_path
@@ -44,6 +45,9 @@ SUMMARY_METRICS = (
     "stop_time_s",
     "peak_speed_m_s",
     "body_displacement_max_abs_error_m",
+    "u_l2_rel_max",
+    "omega_relerr",
+    "ke_relerr_max",
 )
 
 STYLE = """
@@ -51,6 +55,8 @@ body{font-family:system-ui,sans-serif;margin:2em auto;max-width:1300px;color:#22
 table{border-collapse:collapse;font-size:0.85em;margin:0.5em 0}
 td,th{border:1px solid #ccc;padding:3px 6px;text-align:left;vertical-align:top}
 th{background:#f0f0f0} .unstable{color:#b00} svg{max-width:100%;height:auto}
+table{display:block;max-width:100%;overflow-x:auto} td{overflow-wrap:anywhere}
+#verdict-table td:nth-child(10){min-width:22em;font-size:0.9em}
 """
 
 
@@ -98,6 +104,11 @@ def _summary_rows(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
     return rows
 
 
+def _by_start(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """Runs oldest first, so a dict built from them keeps the latest of each key."""
+    return sorted(runs, key=lambda r: str(r.get("started_utc", "")))
+
+
 def build_site(
     runs_dir: Path,
     site_dir: Path,
@@ -114,14 +125,28 @@ def build_site(
     for r in runs:
         by_case[r["case"]][r["tier"]].append(r)
     now = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    toc = [("verdicts", "Verdicts"), ("summary", "Summary of the runs")]
+    toc += [(f"case-{c}", c) for c in sorted(by_case)]
+    toc += [
+        ("convergence", "Convergence and cost"),
+        ("trade", "Accuracy against cost by numerical option"),
+        ("history", "History across commits"),
+    ]
+    latest = {(r["case"], r["tier"], r["variant"]): r for r in _by_start(runs)}
     body = [
         f"<h1>landslide-vv report</h1><p>Generated {now} from {len(runs)} run(s) in "
         f"<code>{html.escape(str(runs_dir))}</code>.</p>",
-        "<h2>Summary</h2>",
-        table(_summary_rows(runs)),
+        "<nav><b>Contents</b><ol>"
+        + "".join(f"<li><a href='#{a}'>{html.escape(t)}</a></li>" for a, t in toc)
+        + "</ol></nav>",
+        "<h2 id='verdicts'>Verdicts</h2>",
+        verdicts.section(runs, runs_dir, linked=set(by_case)),
+        "<h2 id='summary'>Summary of the runs</h2>",
+        f"<p>The latest run of each case, tier and variant ({len(latest)} of {len(runs)}).</p>",
+        table(_summary_rows([latest[k] for k in sorted(latest)])),
     ]
     for case, tiers in sorted(by_case.items()):
-        body.append(f"<h2>{html.escape(case)}</h2>")
+        body.append(f"<h2 id='case-{html.escape(case)}'>{html.escape(case)}</h2>")
         for tier in sorted(tiers, key=lambda t: TIER_ORDER.index(t) if t in TIER_ORDER else 9):
             body.append(f"<h3>tier {html.escape(tier)}</h3>")
             fn = FIGURE_SECTIONS.get(case)
@@ -130,11 +155,11 @@ def build_site(
         if case_sweeps:
             body.append("<h3>Stability map</h3>")
             body.append(stability.section(case_sweeps))
-    body.append("<h2>Convergence and cost</h2>")
+    body.append("<h2 id='convergence'>Convergence and cost</h2>")
     body.append(convergence.section(runs_dir))
-    body.append("<h2>Accuracy against cost by numerical option</h2>")
+    body.append("<h2 id='trade'>Accuracy against cost by numerical option</h2>")
     body.append(trade.section(runs_dir, recorded_dir))
-    body.append("<h2>History across commits</h2>")
+    body.append("<h2 id='history'>History across commits</h2>")
     body.append(history.section(history_path or default_history_path()))
     # The empty icon keeps a browser from asking the server for /favicon.ico, which a site
     # served as it is written answers with a 404 in the reader's console.

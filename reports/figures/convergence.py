@@ -31,6 +31,21 @@ def _figure(study: dict[str, Any]) -> str:
         dx, err, wall = zip(*pts, strict=True)
         lab = f"{name} (order {order['order']:.2f})" if order["order"] is not None else name
         a1.loglog(dx, err, "o-", color=f"C{k}", label=lab)
+        exp = order.get("expected")
+        if exp:
+            # the expected band as two slopes through the finest point: error ~ dx^p
+            d0, e0 = min(zip(dx, err, strict=True))
+            ends = (min(dx), max(dx))
+            for p, style in ((exp["min"], "--"), (exp["max"], ":")):
+                a1.loglog(
+                    ends,
+                    [e0 * (d / d0) ** p for d in ends],
+                    style,
+                    color=f"C{k}",
+                    lw=0.9,
+                    label=f"expected order {p:g}"
+                    + (f" ({order['verdict']})" if order.get("verdict") else ""),
+                )
         a2.loglog(wall, err, "o-", color=f"C{k}", label=name)
     a1.set_xlabel("dx [m]")
     a1.set_ylabel("error")
@@ -80,6 +95,8 @@ def section(runs_dir: Path) -> str:
                             if "expected" in o
                             else "-"
                         ),
+                        "verdict": o.get("verdict", "no verdict recorded"),
+                        "reason": o.get("reason", ""),
                         "what limits it": o.get("expected", {}).get("why", o.get("note", "")),
                     }
                     for k, o in st["orders"].items()

@@ -1,0 +1,153 @@
+"""Acceptance criteria as data and the report's verdict matrix (issue 14 item 2)."""
+
+import json
+import re
+
+import pytest
+
+from cases.criteria import (
+    EXPECTED_FAIL,
+    FAIL,
+    NOT_RUN,
+    PASS,
+    UNEXPECTED_PASS,
+    Criterion,
+    all_criteria,
+    judge,
+    run_outcomes,
+    verdicts,
+)
+from reports.build import build_site
+from reports.figures import verdicts as matrix
+from reports.recorded import RECORDED
+
+
+def _run(case="c", variant="default", status="ok", tier="smoke", **metrics):
+    return {
+        "case": case,
+        "tier": tier,
+        "variant": variant,
+        "status": status,
+        "dx": 0.01,
+        "metrics": metrics,
+        "git_commit": "abc",
+        "started_utc": "2026-01-01T00:00:00",
+    }
+
+
+def test_bounds_directions_and_margins():
+    upper = Criterion("c", "e", "max", 0.1, "derived", "d")
+    lower = Criterion("c", "e", "min", 0.1, "derived", "d")
+    v = judge(_run(e=0.04), upper)
+    assert v.verdict == PASS and v.margin == pytest.approx(0.06)
+    v = judge(_run(e=0.04), lower)
+    assert v.verdict == FAIL and v.margin == pytest.approx(-0.06)
+    assert v.margin_rel == pytest.approx(-0.6)
+    assert judge(_run(e=None), upper).verdict == FAIL  # NaN meets no bound
+    assert judge(_run(), upper).verdict == NOT_RUN  # metric not reported
+    # a run its checks stopped does not meet a bound even with numbers inside it
+    assert judge(_run(status="unstable", e=0.0), upper).verdict == FAIL
+
+
+def test_the_traditional_diffusion_baselines_are_expected_to_fail():
+    crits = all_criteria()
+    for form in ("molteni", "molteni_same_phase"):
+        run = _run(
+            "stratified-column", f"density_diffusion={form}", "unstable", max_density_deviation=0.2
+        )
+        got = {v.criterion.name: v.verdict for v in verdicts([run], crits, with_not_run=False)}
+        assert got == {
+            "status not unstable": EXPECTED_FAIL,
+            "max_density_deviation <= 0.03": EXPECTED_FAIL,
+        }
+        (outcome,) = run_outcomes([run], crits)
+        assert outcome.outcome == "expected-fail"
+        # a baseline that suddenly stays stable is flagged, not passed silently
+        run = _run(
+            "stratified-column", f"density_diffusion={form}", "ok", max_density_deviation=0.01
+        )
+        got = {v.criterion.name: v.verdict for v in verdicts([run], crits, with_not_run=False)}
+        assert got["status not unstable"] == UNEXPECTED_PASS
+    # the same-phase incremental form is not excused
+    run = _run("stratified-column", "density_diffusion=incremental_same_phase", "unstable")
+    (outcome,) = run_outcomes([run], crits)
+    assert outcome.outcome == "unexpected-fail"
+
+
+def test_the_gate_bounds_are_criteria_too():
+    names = {(c.case, c.metric, c.provenance) for c in all_criteria()}
+    assert ("grilli-submerged", "nrmse_range_t0.17", "project") in names
+    assert ("grilli-submerged", "nrmse_range_t0.17", "paper") in names
+
+
+def _verdict_rows(page):
+    table = page[page.index("<table id='verdict-table'>") :]
+    table = table[: table.index("</table>")]
+    rows = []
+    for _verdict, body in re.findall(r"<tr data-verdict='([^']*)'>(.*?)</tr>", table):
+        cells = [re.sub("<[^>]+>", "", c) for c in re.findall(r"<td[^>]*>(.*?)</td>", body)]
+        rows.append(dict(zip(matrix.COLUMNS, cells, strict=True)))
+    return rows
+
+
+def test_report_opens_with_the_matrix_and_the_grilli_row_fails_the_paper(tmp_path):
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    page = build_site(runs, tmp_path / "site", tmp_path / "h.sqlite", RECORDED).read_text()
+    # first screen: the contents, then the verdicts, before any other section
+    headings = re.findall(r"<h2 id='([^']+)'>", page)
+    assert headings[0] == "verdicts"
+    for anchor in re.findall(r"<a href='#([^']+)'>", page):
+        assert f"id='{anchor}'" in page, anchor
+    rows = _verdict_rows(page)
+    grilli = {
+        r["criterion"]: r for r in rows if r["case"] == "grilli-submerged" and r["tier"] == "paper"
+    }
+    for metric, paper in (("nrmse_range_t0.17", 0.069), ("nrmse_range_t0.47", 0.088)):
+        row = grilli[f"{metric} &lt;= {paper:g}"]
+        assert row["verdict"] == "fail"
+        measured = float(row["measured"])
+        assert float(row["margin"]) == pytest.approx(paper - measured, rel=1e-3)
+        assert row["bound"] == f"max {paper:g}" and row["provenance"].startswith("paper: ")
+        assert "recorded long run" in row["run"]
+
+
+def test_matrix_shows_expected_fail_and_the_convergence_band_verdict(tmp_path):
+    runs = [
+        _run(
+            "stratified-column", "density_diffusion=molteni", "unstable", max_density_deviation=0.3
+        )
+    ]
+    runs[0]["_dir"] = str(tmp_path)
+    study = tmp_path / "standing-wave" / "converge-smoke" / "default"
+    study.mkdir(parents=True)
+    orders = {
+        "omega_relerr": {
+            "order": -0.07,
+            "pairwise": [-0.07],
+            "expected": {"min": 0.8, "max": 2.2, "why": "w"},
+            "verdict": "fail",
+            "reason": "order -0.07 below the band 0.8 to 2.2",
+        },
+        "amplitude": {"order": 1.0, "pairwise": [1.0]},
+    }
+    (study / "converge.json").write_text(
+        json.dumps(
+            {
+                "case": "standing-wave",
+                "tier": "smoke",
+                "variant": "default",
+                "resolutions": [],
+                "orders": orders,
+            }
+        )
+    )
+    page = matrix.section(runs, tmp_path)
+    rows = _verdict_rows(page)
+    kinds = {(r["case"], r["criterion"]): r["verdict"] for r in rows}
+    assert kinds[("stratified-column", "status not unstable")] == "expected-fail"
+    conv = {r["criterion"]: r for r in rows if r["case"] == "standing-wave"}
+    band = conv["observed order of omega_relerr in the expected band"]
+    assert band["verdict"] == "fail" and "below the band" in band["provenance"]
+    assert float(band["margin"]) == pytest.approx(-0.87)
+    assert conv["observed order of amplitude in the expected band"]["verdict"] == "no-verdict"
