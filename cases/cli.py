@@ -391,6 +391,8 @@ def cmd_check(args: argparse.Namespace) -> int:
         spread_from=args.spread_from,
         show_all=args.all,
         bless_cases=args.cases,
+        cases=args.cases,
+        require_all=args.require_all,
     )
 
 
@@ -511,7 +513,13 @@ def main(argv: list[str] | None = None) -> int:
         "--cases",
         nargs="+",
         metavar="CASE",
-        help="with --bless: bless only these cases, keeping every other entry as it is",
+        help="check (or with --bless: bless) only these cases; other entries are kept as they are",
+    )
+    c.add_argument(
+        "--require-all",
+        action="store_true",
+        help="fail when a self-referenced run is missing (default: missing runs are listed, "
+        "not failed, since a case not run has not regressed)",
     )
     c.add_argument("--thresholds", default=str(DEFAULT_THRESHOLDS))
     c.add_argument("--self-reference", default=str(DEFAULT_SELF_REFERENCE))

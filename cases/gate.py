@@ -20,12 +20,13 @@ import datetime as _dt
 import json
 import math
 import os
+import re
 import sqlite3
 import sys
 import tempfile
 from collections.abc import Collection, Iterable, Mapping
 from contextlib import closing
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -315,11 +316,49 @@ class GateRow:
     change_rel: float | None
     verdict: str
     ok: bool
+    # regressed / improved / changed (beyond tolerance, no better side) / missing / new / ok
+    kind: str = ""
+
+
+KINDS = ("regressed", "improved", "changed", "missing", "new")
+# metrics where a smaller magnitude is better (errors, deviations, defects): a change beyond
+# tolerance is a regression when |value| grows, an improvement when it shrinks
+LOWER_IS_BETTER = re.compile(
+    r"(relerr|nrmse|rmse|_err|error|deviation|curve_dist|penetrations|deactivated)"
+)
+
+
+def _kind(row: GateRow) -> str:
+    """Which of :data:`KINDS` a comparison falls in (``ok`` when it passed)."""
+    v = row.verdict
+    if v == "ok":
+        return "ok"
+    if v in ("missing", "metric missing"):
+        return "missing"
+    if v.startswith("new"):
+        return "new"
+    if v in ("status regressed", "became NaN") or v.startswith(("above", "below")):
+        return "regressed"
+    if v in ("NaN", "unstable"):
+        return "regressed"
+    if v == "status changed":
+        better = STATUS_RANK.get(row.value, math.inf) < STATUS_RANK.get(row.reference, math.inf)
+        return "improved" if better else "changed"
+    if (
+        v == "beyond tolerance"
+        and row.change_abs is not None
+        and LOWER_IS_BETTER.search(row.metric)
+    ):
+        # |value| grew when the change has the sign of the value (errors keep their sign)
+        grew = row.change_abs * math.copysign(1.0, float(row.value)) > 0
+        return "regressed" if grew else "improved"
+    return "changed"
 
 
 @dataclass
 class GateReport:
-    """Every comparison of one gate run; ``ok`` when none failed."""
+    """Every comparison of one gate run; ``ok`` when none failed and at least one run was
+    checked (a gate that saw no run has vouched for nothing)."""
 
     rows: list[GateRow] = field(default_factory=list)
     n_runs: int = 0
@@ -331,20 +370,32 @@ class GateReport:
 
     @property
     def ok(self) -> bool:
-        """True when no comparison failed."""
-        return not self.failures
+        """True when no comparison failed and some run was checked."""
+        return not self.failures and self.n_runs > 0
+
+    def counts(self) -> dict[str, int]:
+        """Rows per kind (regressed, improved, changed, missing, new)."""
+        return {k: sum(r.kind == k for r in self.rows) for k in KINDS}
 
     def table(self, *, all_rows: bool = False) -> str:
         """Fixed-width text: a summary line, then the failed rows (every row if
         ``all_rows``)."""
-        shown = self.rows if all_rows else self.failures
+        shown = self.rows if all_rows else [r for r in self.rows if r.kind != "ok"]
         head = (
             f"regression gate: {len(self.failures)} failure(s) in {len(self.rows)} "
             f"check(s) of {self.n_runs} run(s)"
         )
+        counts = self.counts()
+        head += "\n" + ", ".join(f"{n} {k}" for k, n in counts.items())
+        if self.n_runs == 0:
+            head += "\nno run to check (run `landslide-vv validate` first)"
         if not shown:
             return head
+        # one block per kind, so regressions never hide among improvements or absent runs
+        order = {k: i for i, k in enumerate((*KINDS, "ok"))}
+        shown = sorted(shown, key=lambda r: order.get(r.kind, 9))
         header = (
+            "kind",
             "case",
             "tier",
             "variant",
@@ -357,6 +408,7 @@ class GateReport:
         )
         cells = [header] + [
             (
+                r.kind + ("" if r.ok else " (fails)"),
                 r.case,
                 r.tier,
                 r.variant,
@@ -544,24 +596,67 @@ def check(
     thresholds: Mapping[str, Any],
     *,
     tier: str | None = None,
+    cases: Collection[str] | None = None,
+    require_all: bool = False,
 ) -> GateReport:
     """Compare results with self-references and thresholds.
 
     ``latest`` are result dicts (from :func:`reports.store.latest_runs` or result.json files;
     of several with one key the latest counts). ``tier`` restricts runs and references to
-    one tier, so checking the smoke tier does not report standard references as missing.
-    A reference whose run is absent fails as "missing"; thresholds apply to the runs present.
+    one tier, so checking the smoke tier does not report standard references as missing;
+    ``cases`` restricts both to those cases. Every row gets its kind (:data:`KINDS`).
+
+    A reference whose run is absent is reported as "missing"; it fails only with
+    ``require_all`` (a case that was not run this time has not regressed). A metric absent
+    from a run that was made always fails (metric names are a contract). A run without a
+    reference is reported as "new" and passes. Thresholds apply to the runs present. Any
+    change of a self-referenced metric beyond its tolerance fails, improvement included (at
+    the smoke tier it means the numerics changed: re-bless to accept it), but is labelled
+    regressed, improved or changed.
     """
     validate_self_reference(self_ref)
     validate_thresholds(thresholds)
-    runs = {k: r for k, r in latest_per_key(latest).items() if tier in (None, r["tier"])}
+    runs = {
+        k: r
+        for k, r in latest_per_key(latest).items()
+        if tier in (None, r["tier"]) and (cases is None or r["case"] in cases)
+    }
     report = GateReport(n_runs=len(runs))
-    for key, entry in sorted(self_ref.items()):
-        if key.startswith("_") or tier not in (None, _split_key(key, "self-reference")[1]):
-            continue
+    refs = {
+        key: entry
+        for key, entry in sorted(self_ref.items())
+        if not key.startswith("_")
+        and tier in (None, _split_key(key, "self-reference")[1])
+        and (cases is None or _split_key(key, "self-reference")[0] in cases)
+    }
+    for key, entry in refs.items():
         report.rows.extend(_compare_reference(key, runs.get(key), entry))
+    # "new" only where the tier is self-referenced at all (standard runs have no entries)
+    referenced_tiers = {_split_key(k, "self-reference")[1] for k in self_ref if k[0] != "_"}
     for key in sorted(runs):
+        if key not in refs and runs[key]["tier"] in referenced_tiers:
+            case, run_tier, variant = _split_key(key, "results")
+            report.rows.append(
+                GateRow(
+                    case,
+                    run_tier,
+                    variant,
+                    "(run)",
+                    "none",
+                    "present",
+                    None,
+                    None,
+                    "new (no self-reference)",
+                    True,
+                )
+            )
         report.rows.extend(_compare_thresholds(runs[key], thresholds))
+    rows = []
+    for row in report.rows:
+        kind = _kind(row)
+        ok = row.ok or (kind == "missing" and row.metric == "(run)" and not require_all)
+        rows.append(replace(row, kind=kind, ok=ok))
+    report.rows = rows
     return report
 
 
@@ -578,6 +673,8 @@ def main_check(
     show_all: bool = False,
     out: TextIO | None = None,
     bless_cases: Collection[str] | None = None,
+    cases: Collection[str] | None = None,
+    require_all: bool = False,
 ) -> int:
     """``landslide-vv check``: 0 when the gate passes (or after blessing), 1 on a regression,
     2 when an input (store, reference or thresholds file) is unusable.
@@ -615,6 +712,8 @@ def main_check(
             load_self_reference(self_reference_path),
             load_thresholds(thresholds_path),
             tier=tier,
+            cases=cases,
+            require_all=require_all,
         )
     except FileNotFoundError as err:
         hint = (

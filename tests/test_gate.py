@@ -115,7 +115,15 @@ def test_nan_transitions_fail(ref_path: Path) -> None:
 
 
 def test_missing_run_is_reported(ref_path: Path) -> None:
+    # a case not run this time is listed as missing but has not regressed; the run without a
+    # reference is listed as new
     report = _check([make_result(variant="c0-x2")], ref_path)
+    assert report.ok
+    assert report.counts() == {"regressed": 0, "improved": 0, "changed": 0, "missing": 1, "new": 1}
+    table = report.table()
+    assert "1 missing, 1 new" in table and "c0-x2" in table
+    # asked for, a missing run fails
+    report = _check([make_result(variant="c0-x2")], ref_path, require_all=True)
     [row] = report.failures
     assert (row.case, row.tier, row.variant, row.verdict) == (
         "stratified-column",
@@ -374,3 +382,18 @@ def test_bless_of_some_cases_keeps_every_other_entry(tmp_path: Path) -> None:
     assert set(doc["_blessed"]) == {"smoke", "smoke:heinrich-wedge"}
     with pytest.raises(ValueError, match="of taylor-green"):
         gate.bless([make_result()], path, cases=["taylor-green"])
+
+
+def test_answers_are_reported_apart_and_cases_filter(ref_path: Path) -> None:
+    worse = _check([make_result(p_relerr_mean_P1=0.05)], ref_path)
+    better = _check([make_result(p_relerr_mean_P1=0.03)], ref_path)
+    assert [r.kind for r in worse.failures] == ["regressed"]
+    assert [r.kind for r in better.failures] == ["improved"]  # fails: re-bless to accept
+    assert "improved (fails)" in better.table()
+    assert _check([make_result(status="warning")], ref_path).failures[0].kind == "regressed"
+    # --cases: another case's regression and missing runs are out of scope
+    other = {**make_result(p_relerr_mean_P1=9.0), "case": "couette"}
+    report = _check([make_result(), other], ref_path, cases=["stratified-column"])
+    assert report.ok and report.n_runs == 1
+    report = _check([make_result()], ref_path, cases=["couette"], require_all=True)
+    assert not report.ok and report.n_runs == 0 and report.rows == []
