@@ -37,7 +37,7 @@ validate: $(STAMP)
 
 # regression gate: smoke self-references and experiment thresholds (exit 1 on a regression)
 check: $(STAMP)
-	$(BIN)/landslide-vv check --tier smoke
+	$(BIN)/landslide-vv check --tier smoke --require-all
 	$(BIN)/landslide-vv check --tier $(TIER)
 
 report: $(STAMP)

@@ -380,6 +380,19 @@ def cmd_converge(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_history(args: argparse.Namespace) -> int:
+    # imported here: the report modules load matplotlib, which the other commands do not need
+    from reports.figures.history import format_history, history_rows
+
+    path = Path(args.history) if args.history else default_history_path()
+    if not path.exists():
+        raise CaseError(f"no result store at {path} (run or validate first, or give --history)")
+    with closing(open_store(path)) as conn:
+        rows = history_rows(conn, args.metric, case=args.case, tier=args.tier)
+    print(format_history(rows))
+    return 0 if rows else 1
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     return main_check(
         history=args.history,
@@ -525,6 +538,15 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--self-reference", default=str(DEFAULT_SELF_REFERENCE))
     c.add_argument("--runs", help="first record every result.json below this folder")
     c.add_argument("--all", action="store_true", help="list passing checks too")
+    hi = sub.add_parser(
+        "history",
+        help="one metric across commits, one row per commit, with change points "
+        "(e.g. landslide-vv history u_l2_rel_max --case poiseuille)",
+    )
+    hi.add_argument("metric", help="a metric name of result.json, e.g. u_l2_rel_max")
+    hi.add_argument("--case", help="only this case")
+    hi.add_argument("--tier", help="only this tier")
+    hi.add_argument("--history", help="result store (default reports/history.sqlite)")
     add_stability_parser(sub)
     add_trade_parser(sub)
     args = ap.parse_args(argv)
@@ -534,6 +556,7 @@ def main(argv: list[str] | None = None) -> int:
         "validate": cmd_validate,
         "report": cmd_report,
         "check": cmd_check,
+        "history": cmd_history,
         "converge": cmd_converge,
         "show": cmd_show,
         "stability": cmd_stability,

@@ -56,7 +56,7 @@ table{border-collapse:collapse;font-size:0.85em;margin:0.5em 0}
 td,th{border:1px solid #ccc;padding:3px 6px;text-align:left;vertical-align:top}
 th{background:#f0f0f0} .unstable{color:#b00} svg{max-width:100%;height:auto}
 table{display:block;max-width:100%;overflow-x:auto} td{overflow-wrap:anywhere}
-#verdict-table td:nth-child(10){min-width:22em;font-size:0.9em}
+table.verdicts td:nth-child(10){min-width:22em;font-size:0.9em}
 """
 
 
@@ -141,7 +141,7 @@ def build_site(
         + "</ol></nav>",
         "<h2 id='verdicts'>Verdicts</h2>",
         verdicts.section(runs, runs_dir, linked=set(by_case)),
-        "<h2 id='summary'>Summary of the runs</h2>",
+        "<h2 id='summary'>Summary</h2>",
         f"<p>The latest run of each case, tier and variant ({len(latest)} of {len(runs)}).</p>",
         table(_summary_rows([latest[k] for k in sorted(latest)])),
     ]

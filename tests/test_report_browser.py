@@ -31,6 +31,7 @@ from cases.stability import sweep_grids
 from reports import store
 from reports.build import FIGURE_SECTIONS, build_site
 from reports.figures import common
+from reports.figures import history as history_figure
 
 DATA = Path(__file__).parent / "data" / "toml_case"
 # The fastest catalogue cases with a figure section (100 particles, 0.2 s: well under a second
@@ -64,11 +65,22 @@ FIGURES_JS = """() => [...document.querySelectorAll('svg, img')]
     })"""
 
 
+# The text drawn in the history figure (its axis labels), as the browser renders it.
+HISTORY_TEXT_JS = """() => {
+    const h2 = [...document.querySelectorAll('h2')]
+        .find(h => h.textContent === 'History across commits');
+    let el = h2 && h2.nextElementSibling;
+    while (el && el.tagName.toLowerCase() !== 'svg') el = el.nextElementSibling;
+    return el ? [...el.querySelectorAll('text')].map(t => t.textContent).join(' ') : '';
+}"""
+
+
 @dataclass
 class Site:
     index: Path
     cases: list[str]
     n_figures_emitted: int
+    commits: tuple[str, ...] = ()
 
 
 @dataclass
@@ -80,6 +92,7 @@ class LoadedPage:
     body_text: str
     n_scripts: int
     n_onerror: int
+    history_text: str = ""
 
 
 def _hostile_case_file(tmp: Path) -> Path:
@@ -134,7 +147,8 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Site:
         for module in modules:
             mp.setattr(module, "svg", counting_svg)
         index = build_site(runs, tmp / "site", history)
-    return Site(index, [c.name for c in cases], emitted)
+    commits = (history_figure.short("0" * 40), history_figure.short(result["git_commit"]))
+    return Site(index, [c.name for c in cases], emitted, commits)
 
 
 class _QuietHandler(http.server.SimpleHTTPRequestHandler):
@@ -206,6 +220,7 @@ def page(chromium: str, url: str) -> LoadedPage:
                 body_text=tab.inner_text("body"),
                 n_scripts=tab.eval_on_selector_all("script", "els => els.length"),
                 n_onerror=tab.eval_on_selector_all("[onerror]", "els => els.length"),
+                history_text=tab.evaluate(HISTORY_TEXT_JS),
             )
         finally:
             browser.close()
@@ -244,3 +259,10 @@ def test_text_from_a_case_file_is_shown_literally_and_never_runs(page: LoadedPag
     assert page.dialogs == []
     # the report itself has no script and no event handler attribute
     assert page.n_scripts == 0 and page.n_onerror == 0
+
+
+def test_history_figure_shows_commits_on_its_axis(page: LoadedPage, site: Site) -> None:
+    # the two records of each run: a made-up old commit in 2000 and this checkout's commit
+    for label in (*site.commits, "2000-01-01"):
+        assert label in page.history_text
+    assert "commit (short hash, date of its first record)" in page.history_text

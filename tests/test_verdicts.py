@@ -81,8 +81,8 @@ def test_the_gate_bounds_are_criteria_too():
 
 
 def _verdict_rows(page):
-    table = page[page.index("<table id='verdict-table'>") :]
-    table = table[: table.index("</table>")]
+    # the verdicts section: from its heading (if a whole page) to the next section
+    table = page.split("<h2 id='verdicts'>", 1)[-1].split("<h2 id='summary'>", 1)[0]
     rows = []
     for _verdict, body in re.findall(r"<tr data-verdict='([^']*)'>(.*?)</tr>", table):
         cells = [re.sub("<[^>]+>", "", c) for c in re.findall(r"<td[^>]*>(.*?)</td>", body)]

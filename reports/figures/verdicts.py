@@ -2,8 +2,9 @@
 
 Rows come from :mod:`cases.criteria` (each run against every criterion that applies to it) and
 from the convergence studies (the band verdict that ``converge.json`` carries per metric, where
-it does). The table filters by a text box and a verdict menu and sorts by any column, in a few
-lines of inline JavaScript; without JavaScript it is a plain static table.
+it does). The page carries no script (a case file's text must never run in it), so the matrix
+is static: one table per verdict, failures first, each sorted by case, tier and variant, with
+an anchor per verdict and per case; the browser's find (Ctrl-F) filters the rest.
 """
 
 from __future__ import annotations
@@ -36,6 +37,7 @@ COLOURS = {
     NOT_RUN: "#eeeeee",
     NO_VERDICT: "#eeeeee",
 }
+GROUP_ORDER = (FAIL, UNEXPECTED_PASS, EXPECTED_FAIL, NO_VERDICT, NOT_RUN, PASS)
 COLUMNS = (
     "case",
     "tier",
@@ -49,37 +51,6 @@ COLUMNS = (
     "provenance",
     "run",
 )
-
-SCRIPT = """
-(function(){
-  var t=document.getElementById('verdict-table'); if(!t) return;
-  var q=document.getElementById('verdict-filter'), s=document.getElementById('verdict-kind');
-  var rows=Array.prototype.slice.call(t.tBodies[0].rows);
-  function apply(){
-    var text=q.value.toLowerCase(), kind=s.value;
-    rows.forEach(function(r){
-      var ok=(!text||r.textContent.toLowerCase().indexOf(text)>=0)
-        &&(!kind||r.dataset.verdict===kind);
-      r.style.display=ok?'':'none';
-    });
-  }
-  q.addEventListener('input',apply); s.addEventListener('change',apply);
-  Array.prototype.forEach.call(t.tHead.rows[0].cells,function(th,k){
-    th.style.cursor='pointer'; th.title='sort';
-    th.addEventListener('click',function(){
-      var dir=th.dataset.dir==='asc'?-1:1; th.dataset.dir=dir>0?'asc':'desc';
-      rows.sort(function(a,b){
-        var x=a.cells[k].dataset.v||a.cells[k].textContent;
-        var y=b.cells[k].dataset.v||b.cells[k].textContent;
-        var nx=parseFloat(x), ny=parseFloat(y);
-        if(!isNaN(nx)&&!isNaN(ny)) return dir*(nx-ny);
-        return dir*x.localeCompare(y);
-      });
-      rows.forEach(function(r){t.tBodies[0].appendChild(r);});
-    });
-  });
-})();
-"""
 
 
 def _fmt(value: Any) -> str:
@@ -199,40 +170,35 @@ def section(
     criteria=None,
     linked: Collection[str] = (),
 ) -> str:
-    """The verdict matrix with its counts, filter box and sortable columns; the cases in
+    """The verdict matrix: counts with links, then one static table per verdict; the cases in
     ``linked`` (those with a section of their own) link to it."""
     rows = matrix_rows(runs, runs_dir, criteria)
     counts = Counter(r["verdict"] for r in rows)
-    summary = ", ".join(f"{counts[k]} {k}" for k in COLOURS if counts[k])
-    options = "".join(
-        f"<option value='{k}'>{k} ({counts[k]})</option>" for k in COLOURS if counts[k]
-    )
-    head = "".join(f"<th>{html.escape(c)}</th>" for c in COLUMNS)
-    body = []
-    for r in rows:
-        cells = []
-        for c in COLUMNS:
-            v = r.get(c)
-            sort = f" data-v='{v:.6g}'" if isinstance(v, float) and math.isfinite(v) else ""
-            style = f" style='background:{COLOURS[r['verdict']]}'" if c == "verdict" else ""
-            text = _fmt(v)
-            if c == "case" and v in linked:
-                text_html = f"<a href='#case-{html.escape(str(v))}'>{html.escape(text)}</a>"
-            else:
-                text_html = html.escape(text)
-            cells.append(f"<td{sort}{style}>{text_html}</td>")
-        body.append(f"<tr data-verdict='{r['verdict']}'>{''.join(cells)}</tr>")
-    return (
-        f"<p>{len(rows)} verdict(s): {summary}. Every criterion, its bound and its provenance "
-        "live in <code>cases/criteria.py</code> (the gate's bounds in "
+    present = [k for k in GROUP_ORDER if counts[k]]
+    links = ", ".join(f"<a href='#verdicts-{k}'>{counts[k]} {k}</a>" for k in present)
+    parts = [
+        f"<p>{len(rows)} verdict(s): {links or 'none'}. Every criterion, its bound and its "
+        "provenance live in <code>cases/criteria.py</code> (the gate's bounds in "
         "<code>cases/thresholds.json</code>); margin is bound &minus; measured for an upper "
         "bound, measured &minus; bound for a lower one, negative when the bound is missed. "
         "Paper values are reported, not gated.</p>"
-        "<p><label>filter <input id='verdict-filter' type='search' "
-        "placeholder='case, metric, commit...'></label> "
-        "<label>verdict <select id='verdict-kind'><option value=''>all</option>"
-        f"{options}</select></label> (click a column head to sort)</p>"
-        f"<table id='verdict-table'><thead><tr>{head}</tr></thead>"
-        f"<tbody>{''.join(body)}</tbody></table>"
-        f"<script>{SCRIPT}</script>"
-    )
+    ]
+    head = "".join(f"<th>{html.escape(c)}</th>" for c in COLUMNS)
+    for kind in present:
+        body = []
+        for r in (r for r in rows if r["verdict"] == kind):
+            cells = []
+            for c in COLUMNS:
+                v = r.get(c)
+                style = f" style='background:{COLOURS[kind]}'" if c == "verdict" else ""
+                text = html.escape(_fmt(v))
+                if c == "case" and v in linked:
+                    text = f"<a href='#case-{html.escape(str(v))}'>{text}</a>"
+                cells.append(f"<td{style}>{text}</td>")
+            body.append(f"<tr data-verdict='{kind}'>{''.join(cells)}</tr>")
+        parts.append(
+            f"<h3 id='verdicts-{kind}'>{kind} ({counts[kind]})</h3>"
+            f"<table class='verdicts'><thead><tr>{head}</tr></thead>"
+            f"<tbody>{''.join(body)}</tbody></table>"
+        )
+    return "".join(parts)
