@@ -435,8 +435,82 @@ def _add_checkpoint_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+# Help lines of the options declared without one (filled in by _fill_help), by destination;
+# (command, destination) entries override. Every command's output folder is --out; the older
+# names (--runs, --site) stay as aliases.
+HELP = {
+    "case": "catalogue case name (landslide-vv list shows them)",
+    "tier": "resolution and duration: smoke, standard, paper or long",
+    "dx": "particle spacing in metres (overrides the tier's)",
+    "variant": "a named variant of the case (landslide-vv list shows them)",
+    "set": "override one parameter, e.g. --set c0=40 (repeatable)",
+    "out": "output folder of the run (default reports/runs/<case>/<tier>/<variant>)",
+    "quiet": "no progress output",
+    "force": "recompute even if a result of the same inputs exists",
+    "runs": "runs folder: results are written (and looked for) below it (--runs: old name)",
+    "site": "folder the HTML report is written to (--site: old name)",
+    "cases": "only these cases",
+    "no_report": "do not rebuild the HTML report at the end",
+    "thresholds": "experiment thresholds file (default cases/thresholds.json)",
+    "self_reference": "self-reference file (default reports/self_reference.json)",
+    "grid": "one axis of the grid: KEY=V1,V2,... (repeatable)",
+    "name": "name of the study (its folder under trade-<tier>/)",
+    ("show", "out"): "PNG file to write (default reports/setup/<case>.png)",
+    ("validate", "runs"): "runs folder to write every run under (--runs: old name)",
+    ("converge", "dx"): "the resolutions, coarsest to finest or any order (at least two)",
+    ("converge", "runs"): "runs folder to write the study under (--runs: old name)",
+    ("report", "runs"): "runs folder to draw from",
+    ("report", "site"): "folder to write index.html to (--site: old name)",
+}
+EXAMPLES = {
+    "list": "landslide-vv list",
+    "run": "landslide-vv run poiseuille --tier smoke --set c0=40",
+    "show": "landslide-vv show slope-basin --out setup.png",
+    "validate": "landslide-vv validate --tier smoke --cases poiseuille couette",
+    "converge": "landslide-vv converge poiseuille --dx 0.01 0.005 0.0025",
+    "report": "landslide-vv report --out reports/site",
+    "check": "landslide-vv check --tier smoke --cases poiseuille",
+    "history": "landslide-vv history u_l2_rel_max --case poiseuille",
+    "stability": "landslide-vv stability stratified-column --grid cfl=0.5,1.25,2.5",
+    "trade": "landslide-vv trade grilli-submerged --recorded-only",
+}
+
+
+def _fill_help(ap: argparse.ArgumentParser) -> None:
+    """Give every option of every command a help line and every command an example."""
+    for action in ap._actions:
+        if not isinstance(action, argparse._SubParsersAction):
+            continue
+        for command, parser in action.choices.items():
+            if command in EXAMPLES:
+                parser.epilog = f"example: {EXAMPLES[command]}"
+            for opt in parser._actions:
+                if opt.help is None:
+                    opt.help = HELP.get((command, opt.dest), HELP.get(opt.dest))
+
+
+class _Version(argparse.Action):
+    """--version: the package version and the commit (of the checkout, or built from)."""
+
+    def __init__(self, option_strings, dest, **kw):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib.metadata import PackageNotFoundError, version
+
+        from cases.harness import git_commit
+
+        try:
+            number = version("landslide-vv")
+        except PackageNotFoundError:
+            number = "unknown"
+        print(f"landslide-vv {number} (commit {git_commit()})")
+        parser.exit()
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="landslide-vv", description=__doc__)
+    ap.add_argument("--version", action=_Version, help="print the version and commit, and exit")
     sub = ap.add_subparsers(dest="command", required=True)
     case_file_help = "a TOML case file (schema: cases/declarative.py); repeatable"
     ls = sub.add_parser("list", help="cases, tiers, particle counts and cost estimates")
@@ -466,7 +540,7 @@ def main(argv: list[str] | None = None) -> int:
     v.add_argument("--tier", default="standard")
     v.add_argument("--cases", nargs="*")
     v.add_argument("--case-file", action="append", default=[], metavar="PATH", help=case_file_help)
-    v.add_argument("--runs", default=str(DEFAULT_RUNS))
+    v.add_argument("--out", "--runs", dest="runs", default=str(DEFAULT_RUNS))
     v.add_argument("--site", default=str(DEFAULT_RUNS.parent / "site"))
     v.add_argument("--force", action="store_true")
     v.add_argument("--no-report", action="store_true")
@@ -494,12 +568,12 @@ def main(argv: list[str] | None = None) -> int:
     cv.add_argument("--tier", default="standard")
     cv.add_argument("--variant")
     cv.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    cv.add_argument("--runs", default=str(DEFAULT_RUNS))
+    cv.add_argument("--out", "--runs", dest="runs", default=str(DEFAULT_RUNS))
     cv.add_argument("--force", action="store_true")
     cv.add_argument("--quiet", action="store_true")
     rep = sub.add_parser("report", help="write the HTML report from the recorded runs")
     rep.add_argument("--runs", default=str(DEFAULT_RUNS))
-    rep.add_argument("--site", default=str(DEFAULT_RUNS.parent / "site"))
+    rep.add_argument("--out", "--site", dest="site", default=str(DEFAULT_RUNS.parent / "site"))
     rep.add_argument("--history", help="result store (default reports/history.sqlite)")
     c = sub.add_parser(
         "check",
@@ -549,6 +623,7 @@ def main(argv: list[str] | None = None) -> int:
     hi.add_argument("--history", help="result store (default reports/history.sqlite)")
     add_stability_parser(sub)
     add_trade_parser(sub)
+    _fill_help(ap)
     args = ap.parse_args(argv)
     handlers = {
         "list": cmd_list,

@@ -27,13 +27,15 @@ import tempfile
 from collections.abc import Collection, Iterable, Mapping
 from contextlib import closing
 from dataclasses import dataclass, field, replace
+from importlib import resources
 from pathlib import Path
 from typing import Any, TextIO
 
 from reports import store
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_SELF_REFERENCE = REPO_ROOT / "reports" / "self_reference.json"
+# package data of the reports package (its folder in a checkout)
+DEFAULT_SELF_REFERENCE = Path(str(resources.files("reports"))) / "self_reference.json"
 DEFAULT_THRESHOLDS = Path(__file__).resolve().parent / "thresholds.json"
 
 DEFAULT_REL_TOL = 1e-6

@@ -42,7 +42,12 @@ from solver.simulation import (
 )
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_RUNS = REPO_ROOT / "reports" / "runs"
+# A checkout keeps its runs in reports/runs; an installed copy (no pyproject.toml beside the
+# packages) in ./landslide-vv/reports/runs of the working directory, never in site-packages.
+IS_CHECKOUT = (REPO_ROOT / "pyproject.toml").exists()
+WORK_ROOT = REPO_ROOT if IS_CHECKOUT else Path.cwd() / "landslide-vv"
+DEFAULT_RUNS = WORK_ROOT / "reports" / "runs"
+BUILD_COMMIT = Path(__file__).with_name("BUILD_COMMIT")  # stamped by setup.py into an install
 CHECKPOINT_FILE = "checkpoint.npz"
 # Wall seconds between checkpoints: a killed run loses at most this much, and writing one costs
 # a fraction of a second even for the largest catalogue runs.
@@ -50,7 +55,10 @@ DEFAULT_CHECKPOINT_EVERY_S = 120.0
 
 
 def git_commit() -> str:
-    """Commit of the working tree (with ``-dirty`` when it has local changes), or 'unknown'."""
+    """Commit of the working tree (with ``-dirty`` when it has local changes), or 'unknown';
+    for an installed copy, the commit it was built from."""
+    if not IS_CHECKOUT:
+        return BUILD_COMMIT.read_text().strip() if BUILD_COMMIT.exists() else "unknown"
     try:
         sha = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, check=True

@@ -11,6 +11,7 @@ import csv
 import os
 import re
 from dataclasses import dataclass
+from importlib import resources
 from pathlib import Path
 
 import numpy as np
@@ -68,8 +69,9 @@ def reference_root() -> Path:
         root = Path(override).expanduser()
         origin = f"${REFERENCE_DATA_ENV}"
     else:
-        root = Path(__file__).resolve().parent.parent / "reference_data"
-        origin = "the default location next to the cases package"
+        # the reference_data package (package data of an install, the folder of a checkout)
+        root = Path(str(resources.files("reference_data")))
+        origin = "the reference_data package"
     if not root.is_dir():
         raise ReferenceDataError(f"reference data folder {root} (from {origin}) does not exist")
     return root

@@ -603,7 +603,13 @@ def add_stability_parser(subparsers: Any) -> argparse.ArgumentParser:
         "for the column) apply unless a grid key overrides them",
     )
     p.add_argument("--tier", default="smoke")
-    p.add_argument("--runs", default=str(DEFAULT_RUNS))
+    p.add_argument(
+        "--out",
+        "--runs",
+        dest="runs",
+        default=str(DEFAULT_RUNS),
+        help="runs folder the sweep writes under (--runs: the old name)",
+    )
     p.add_argument("--force", action="store_true", help="recompute even if inputs match")
     p.add_argument("--quiet", action="store_true")
     return p

@@ -285,7 +285,13 @@ def add_trade_parser(subparsers: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--tier")
     p.add_argument("--name", default="default")
-    p.add_argument("--runs", default=str(DEFAULT_RUNS))
+    p.add_argument(
+        "--out",
+        "--runs",
+        dest="runs",
+        default=str(DEFAULT_RUNS),
+        help="runs folder the study writes under (--runs: the old name)",
+    )
     p.add_argument("--force", action="store_true", help="recompute even if inputs match")
     p.add_argument(
         "--recorded-only",

@@ -12,11 +12,13 @@ from __future__ import annotations
 
 import shutil
 import sys
+from importlib import resources
 from pathlib import Path
 
-from cases.harness import DEFAULT_RUNS, REPO_ROOT
+from cases.harness import DEFAULT_RUNS
 
-RECORDED = REPO_ROOT / "reports" / "recorded"
+# package data of the reports package (its folder in a checkout)
+RECORDED = Path(str(resources.files("reports"))) / "recorded"
 # particle snapshots of a paper-tier run are tens of MB: the tables the figures need are small
 MAX_TABLE_BYTES = 2_000_000
 

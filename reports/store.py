@@ -70,9 +70,11 @@ _SCHEMA = (
 
 
 def default_history_path() -> Path:
-    """``$LANDSLIDE_VV_HISTORY`` if set, else ``reports/history.sqlite`` in the repository."""
+    """``$LANDSLIDE_VV_HISTORY`` if set, else ``reports/history.sqlite`` in the repository
+    (for an installed copy: in ./landslide-vv/ of the working directory, beside its runs)."""
     env = os.environ.get(ENV_HISTORY)
-    return Path(env) if env else REPO_ROOT / "reports" / "history.sqlite"
+    root = REPO_ROOT if (REPO_ROOT / "pyproject.toml").exists() else Path.cwd() / "landslide-vv"
+    return Path(env) if env else root / "reports" / "history.sqlite"
 
 
 def open_store(path: str | Path | None = None) -> sqlite3.Connection:

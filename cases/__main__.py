@@ -1,0 +1,7 @@
+"""``python -m cases``: the ``landslide-vv`` command."""
+
+import sys
+
+from cases.cli import main
+
+sys.exit(main())
