@@ -271,6 +271,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
             for fut in as_completed([pool.submit(_validate_task, *c) for c in calls]):
                 report(fut.result())
+    bar.close()
     for name in names:
         case = _load(name, files.get(name))
         dxs = getattr(case, "convergence_dx", {}).get(args.tier)
@@ -307,7 +308,6 @@ def cmd_validate(args: argparse.Namespace) -> int:
         if args.scheduler
         else f"with {jobs} worker(s) x {threads} thread(s)"
     )
-    bar.close()
     print(
         f"validate: done, {len(tasks)} run(s) {where}; "
         f"{n_unstable} stopped by their stability checks, as recorded in their results"
