@@ -11,6 +11,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
+from cases import deviations
 from reports.figures import (
     channel_flows,
     convergence,
@@ -99,9 +100,30 @@ def _summary_rows(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
                     for k, v in key.items()
                 ),
                 "commit": r["git_commit"][:12],
+                "deviations": ", ".join(deviations.of_run(r)) or "none",
             }
         )
     return rows
+
+
+def _deviations_section() -> str:
+    """The declared deviations (cases/deviations.py, docs/physics.md §7) as a table."""
+    rows = [
+        {
+            "key": d.key,
+            "deviation": d.title,
+            "the paper": d.paper,
+            "the suite": d.ours,
+            "why": d.reason,
+            "measured": d.measured,
+            "docs/physics.md": d.section,
+        }
+        for d in deviations.DEVIATIONS
+    ]
+    return (
+        "<p>Model choices that differ from the paper's text. The summary names, for each run, "
+        "the deviations it ran with.</p>" + table(rows)
+    )
 
 
 def _by_start(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
@@ -126,6 +148,7 @@ def build_site(
         by_case[r["case"]][r["tier"]].append(r)
     now = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     toc = [("verdicts", "Verdicts"), ("summary", "Summary of the runs")]
+    toc.append(("deviations", "Deviations from the paper"))
     toc += [(f"case-{c}", c) for c in sorted(by_case)]
     toc += [
         ("convergence", "Convergence and cost"),
@@ -144,6 +167,8 @@ def build_site(
         "<h2 id='summary'>Summary</h2>",
         f"<p>The latest run of each case, tier and variant ({len(latest)} of {len(runs)}).</p>",
         table(_summary_rows([latest[k] for k in sorted(latest)])),
+        "<h2 id='deviations'>Deviations from the paper</h2>",
+        _deviations_section(),
     ]
     for case, tiers in sorted(by_case.items()):
         body.append(f"<h2 id='case-{html.escape(case)}'>{html.escape(case)}</h2>")

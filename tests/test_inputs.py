@@ -105,7 +105,8 @@ def test_driver_modules_are_not_reached_from_the_cases():
     # DRIVER_MODULES are left out of the hash on the ground that no case imports them: check
     code = (
         "import sys, cases.registry, cases.harness, cases.convergence, cases.stability, "
-        "cases.trade; bad = [m for m in ('cases.cli', 'cases.gate', 'cases.criteria') "
+        "cases.trade; bad = [m for m in ('cases.cli', 'cases.gate', 'cases.criteria', "
+        "'cases.deviations') "
         "if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)"
     )
     proc = subprocess.run([sys.executable, "-c", code], cwd=REPO, capture_output=True, text=True)

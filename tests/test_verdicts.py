@@ -151,3 +151,31 @@ def test_matrix_shows_expected_fail_and_the_convergence_band_verdict(tmp_path):
     assert band["verdict"] == "fail" and "below the band" in band["provenance"]
     assert float(band["margin"]) == pytest.approx(-0.87)
     assert conv["observed order of amplitude in the expected band"]["verdict"] == "no-verdict"
+
+
+def test_deviations_are_named_per_run_and_drawn(tmp_path):
+    from cases.deviations import DEVIATIONS, of_run
+
+    grilli = json.loads(
+        (
+            RECORDED / "grilli-submerged" / "paper" / "viscous_integrator=rkl2" / "result.json"
+        ).read_text()
+    )
+    assert set(of_run(grilli)) == {
+        "same-phase-diffusion",
+        "rkl2-viscosity",
+        "free-surface-detector",
+        "linear-eos",
+    }
+    dry = {"case": "tajnesaei-dry", "parameters": {"eta_max": 10.0, "shifting": True}}
+    assert "lowered-eta-max" in of_run(dry) and "one-dof-wedge" not in of_run(dry)
+    wedge = {"case": "heinrich-wedge", "parameters": {"motion": "planar"}}
+    assert "one-dof-wedge" not in of_run(wedge)
+    runs = tmp_path / "runs"
+    runs.mkdir()
+    page = build_site(runs, tmp_path / "site", tmp_path / "h.sqlite", RECORDED).read_text()
+    section = page.split("<h2 id='deviations'>", 1)[1].split("<h2", 1)[0]
+    for d in DEVIATIONS:
+        assert d.key in section and d.section in section
+    summary = page.split("<h2 id='summary'>", 1)[1].split("<h2", 1)[0]
+    assert "rkl2-viscosity" in summary
