@@ -2,7 +2,7 @@
 
 Every function is vectorised with numpy broadcasting over its array arguments (positions and,
 where the solution is transient, times). Units are SI throughout. The regularised mu(I)
-viscosity of SPEC §1.8 is offered here (computed by the solver's own kernel) for the 1-D
+viscosity of docs/physics.md §1.8 is offered here (computed by the solver's own kernel) for the 1-D
 finite-element solver (:mod:`cases.fem1d`) and the tests share.
 """
 
@@ -68,7 +68,7 @@ def poiseuille_startup(
     n_terms: int | None = None,
     rtol: float = 1e-10,
 ) -> FloatArray:
-    """Body-force Poiseuille start-up between no-slip walls ``y = 0, L`` (SPEC §6.2).
+    """Body-force Poiseuille start-up between no-slip walls ``y = 0, L`` (docs/physics.md §6.2).
 
     ``u = F y (L - y)/(2 nu) - sum_{n odd} 4 F L**2/(nu n**3 pi**3) sin(n pi y/L)
     exp(-n**2 pi**2 nu t/L**2)``, starting from rest at ``t = 0``.
@@ -156,7 +156,7 @@ def two_layer_poiseuille_steady(
     mu2: float,
     F: float,
 ) -> FloatArray:
-    """Steady two-layer body-force Poiseuille flow, fluid 1 in ``0 < y < a`` (SPEC §6.2).
+    """Steady two-layer body-force Poiseuille flow, fluid 1 in ``0 < y < a`` (docs/physics.md §6.2).
 
     ``u1 = -rho1 F y**2/(2 mu1) + A1 y`` and ``u2 = -rho2 F (y - L)**2/(2 mu2) + A2 (y - L)``
     satisfy the no-slip walls; A1, A2 follow from continuity of ``u`` and of the shear stress
@@ -197,7 +197,7 @@ def taylor_green_kinetic_energy_ratio(t: ArrayLike, *, L: float, nu: float) -> F
 
 
 def bagnold_inertial_number(*, theta_rad: float, mu1: float, mu2: float, I0: float) -> float:
-    """Uniform inertial number of steady mu(I) flow down an incline (SPEC §6.5).
+    """Uniform inertial number of steady mu(I) flow down an incline (docs/physics.md §6.5).
 
     ``mu(I) = tan(theta)`` everywhere gives ``I_theta = I0 (tan theta - mu1)/(mu2 - tan theta)``;
     a steady flowing layer exists only for ``atan(mu1) < theta < atan(mu2)``.

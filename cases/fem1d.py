@@ -1,9 +1,9 @@
-"""1-D finite-element references with scikit-fem (P2 elements) for SPEC §6.2 and §6.6.
+"""1-D finite-element references with scikit-fem (P2 elements) for docs/physics.md §6.2 and §6.6.
 
 * :func:`two_layer_poiseuille_transient` — two-layer body-force Poiseuille start-up (SPEC §6.2),
   ``rho(y) u_t = (mu(y) u_y)_y + rho(y) F``, Crank–Nicolson in time.
 * :func:`mu_i_incline_transient` — start-up of a regularised mu(I) layer down an incline
-  (SPEC §6.6), ``rho u_t = (eta(|u_z|, p(z)) u_z)_z + rho g sin(theta)``, BDF2 + Newton.
+  (docs/physics.md §6.6), ``rho u_t = (eta(|u_z|, p(z)) u_z)_z + rho g sin(theta)``, BDF2 + Newton.
 * :func:`observed_order` — runs either reference at n, 2n, 4n elements (dt halved with h by
   default) and returns the observed order of the successive differences.
 
@@ -235,7 +235,7 @@ def mu_i_stress_tangent(
     ``c = d_s sqrt(rho*/p_e)``; where the clip is active (or ``p_e <= 0``), ``tau`` is linear in
     gamma_dot and the tangent is the clipped viscosity itself. ``tau(gamma_dot)`` has a kink
     where ``eta_reg`` crosses ``eta_max``: the tangent drops there from ``eta_max`` to
-    O(1) Pa s, which is what makes plain Newton fail (SPEC §6.6).
+    O(1) Pa s, which is what makes plain Newton fail (docs/physics.md §6.6).
     """
     gd, pe = np.broadcast_arrays(np.asarray(gamma_dot, dtype=float), np.asarray(p_e, dtype=float))
     eta = mu_i_viscosity(
@@ -304,12 +304,12 @@ def mu_i_incline_transient(
     g: float = 9.81,
     newton_rtol: float = 1e-10,
 ) -> FEProfiles:
-    """Start-up of a dry regularised mu(I) layer down an incline (SPEC §6.6).
+    """Start-up of a dry regularised mu(I) layer down an incline (docs/physics.md §6.6).
 
     Solves ``rho u_t = (eta(|u_z|, p) u_z)_z + rho g sin(theta)`` on ``0 < z < H`` with
     ``u(0) = 0``, ``u_z(H) = 0`` (natural, stress-free surface), ``u(z, 0) = 0``,
     ``rho = phi0 rho_g``, ``p(z) = rho g cos(theta) (H - z)`` and eta from
-    :func:`cases.analytic.mu_i_viscosity` with ``rho* = rho_g`` (dry regime, SPEC §1.8).
+    :func:`cases.analytic.mu_i_viscosity` with ``rho* = rho_g`` (dry regime, docs/physics.md §1.8).
 
     Space: P2 on nodes ``z_i = H (1 - (1 - i/n)**grading)``. Near the surface
     ``u ~ (H - z)**1.5``; for P2 (local error ``h**3 |u'''|``) equidistribution needs

@@ -1,4 +1,4 @@
-"""Exact hydrostatic state of the weakly-compressible model in a tank (SPEC §5.1, §6.1).
+"""Exact hydrostatic state of the weakly-compressible model in a tank (docs/physics.md §5.1, §6.1).
 
 The reference for a layered fluid at rest is the equilibrium of the model's own equations, not
 the incompressible profile: the EOS ``p = (rho0 c0^2/gamma)((rho/rho0)^gamma - 1)`` per layer,

@@ -2,7 +2,7 @@
 
 Profile metrics follow SPEC §5.0 (RMSE over the reference points only, three normalisations, a
 curve distance for folded fronts); the probe time-series metrics follow SPEC §5.1 (mean/max error
-over a window, settling time, drift); error norms and observed orders follow SPEC §6.
+over a window, settling time, drift); error norms and observed orders follow docs/physics.md §6.
 """
 
 from __future__ import annotations
@@ -23,7 +23,7 @@ ProfileModel = Callable[[FloatArray], ArrayLike] | tuple[ArrayLike, ArrayLike]
 
 @dataclass(frozen=True)
 class ProfileErrors:
-    """Agreement of a model profile with one reference profile (SPEC §5.0)."""
+    """Agreement of a model profile with one reference profile (docs/physics.md §5.0)."""
 
     rmse_m: float
     nrmse_range: float
@@ -42,7 +42,7 @@ class OrderEstimate:
 
 @dataclass(frozen=True)
 class RelativeErrorStats:
-    """Mean and maximum of |value - ref| / |ref| over a time window (SPEC §5.1)."""
+    """Mean and maximum of |value - ref| / |ref| over a time window (docs/physics.md §5.1)."""
 
     mean: float
     max: float
@@ -88,7 +88,7 @@ def rmse(model: ArrayLike, ref: ArrayLike) -> float:
 
 
 def nrmse_range(model: ArrayLike, ref: ArrayLike) -> float:
-    """RMSE / (max ref - min ref), the primary normalisation of SPEC §5.0."""
+    """RMSE / (max ref - min ref), the primary normalisation of docs/physics.md §5.0."""
     m, r = _pair(model, ref)
     span = float(np.max(r) - np.min(r))
     if span == 0.0:
@@ -97,7 +97,7 @@ def nrmse_range(model: ArrayLike, ref: ArrayLike) -> float:
 
 
 def nrmse_max(model: ArrayLike, ref: ArrayLike) -> float:
-    """RMSE / max|ref|, the alternative normalisation of SPEC §5.0."""
+    """RMSE / max|ref|, the alternative normalisation of docs/physics.md §5.0."""
     m, r = _pair(model, ref)
     peak = float(np.max(np.abs(r)))
     if peak == 0.0:
@@ -106,7 +106,7 @@ def nrmse_max(model: ArrayLike, ref: ArrayLike) -> float:
 
 
 def duplicate_mask(x: ArrayLike, y: ArrayLike) -> NDArray[np.bool_]:
-    """True for every (x, y) row that exactly repeats an earlier row (SPEC §5.0).
+    """True for every (x, y) row that exactly repeats an earlier row (docs/physics.md §5.0).
 
     SPEC §5.0 removes duplicates before the RMSE. Only exact repeats count: points that share x
     but differ in y (vertical faces, folds) are data.
@@ -165,7 +165,7 @@ def profile_errors(
     *,
     curve_samples: int = 401,
 ) -> ProfileErrors:
-    """Compare a model surface profile with a reference profile (SPEC §5.0, §5.5a).
+    """Compare a model surface profile with a reference profile (docs/physics.md §5.0, §5.5a).
 
     ``model`` is either a vectorised callable Y(x) or a pair of sample arrays (x, y) that is
     linearly interpolated; samples must cover the reference x-range because extrapolating a
@@ -214,7 +214,7 @@ def profile_errors(
 
 
 def observed_order(dx: ArrayLike, err: ArrayLike) -> OrderEstimate:
-    """Observed order p of err ~ C dx^p (SPEC §6 convergence protocol).
+    """Observed order p of err ~ C dx^p (docs/physics.md §6 convergence protocol).
 
     ``order`` is the least-squares slope of log(err) against log(dx) over all resolutions;
     ``pairwise[k]`` = log(err_k / err_{k+1}) / log(dx_k / dx_{k+1}) in the order given, which
@@ -313,7 +313,7 @@ def drift_rate(
 def error_norms(
     numerical: ArrayLike, exact: ArrayLike, weights: ArrayLike | None = None
 ) -> ErrorNorms:
-    """L1, L2, L-infinity norms of numerical - exact (SPEC §6), optionally weighted.
+    """L1, L2, L-infinity norms of numerical - exact (docs/physics.md §6), optionally weighted.
 
     L1 and L2 are weighted means (sum w|e| / sum w and sqrt(sum w e^2 / sum w)), so they do not grow
     with the domain size or particle count and, unweighted, L2 equals the RMSE. Weights are, e.g.,
@@ -349,7 +349,7 @@ def probe_window_metrics(
     settle_tolerance: float | None = None,
     stopped: bool = False,
 ) -> dict[str, float]:
-    """The pressure-probe metrics (SPEC §5.1) of a probe table with ``p_<name>_pa`` and
+    """The pressure-probe metrics (docs/physics.md §5.1) of a probe table with ``p_<name>_pa`` and
     ``p_ref_<name>_pa`` columns: ``p_relerr_mean_/max_<name>``, ``p_drift_pa_s_<name>``,
     ``p_mean_/p_ref_mean_<name>_pa`` over ``window``, and ``settle_time_<name>`` when a
     tolerance is given (NaN for a ``stopped`` run, which never settled)."""

@@ -1,4 +1,4 @@
-"""Reference curves loaded with their provenance (SPEC §5.0, §5.4, §5.5a).
+"""Reference curves loaded with their provenance (docs/physics.md §5.0, §5.4, §5.5a).
 
 Reference files live in the repository's ``reference_data/`` folder, described file by file in
 ``reference_data/PROVENANCE.md``. Files are read as they are; unit and frame conversions happen in
@@ -136,7 +136,7 @@ def load_reference_csv(
     x_units: str = "",
     y_units: str = "",
 ) -> ReferenceCurve:
-    """Load one (x, y) reference curve from a CSV file with a header row (SPEC §5.0).
+    """Load one (x, y) reference curve from a CSV file with a header row (docs/physics.md §5.0).
 
     Values are mapped as ``x = x_file * x_scale + x_offset`` (likewise y), so a frame shift is given
     in the converted units. With ``drop_duplicates`` exact repeats of an earlier (x, y) row are
@@ -209,7 +209,7 @@ def grilli_profiles(root: str | Path | None = None) -> dict[str, ReferenceCurve]
             x_offset=-GRILLI_GATE_X_M,
             provenance=(
                 f"Grilli et al. (2017) digitised slide profile at t = {time} s, {origin} "
-                "(reference_data/PROVENANCE.md); x_gate = x_m - 0.45 (SPEC §5.4)"
+                "(reference_data/PROVENANCE.md); x_gate = x_m - 0.45 (docs/physics.md §5.4)"
             ),
             x_units="m",
             y_units="m",

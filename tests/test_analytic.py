@@ -1,4 +1,4 @@
-"""Tests of the exact solutions in cases.analytic (SPEC §6.2–6.6, §6.9, §1.8).
+"""Tests of the exact solutions in cases.analytic (docs/physics.md §6.2–6.6, §6.9, §1.8).
 
 Each PDE check evaluates a centred finite-difference residual. For a mode ``sin(k y) e^{-lam t}``
 the second difference in y has relative error ``(k dy)**2/12`` and the central first
@@ -242,7 +242,7 @@ def test_taylor_green_kinetic_energy_decay_and_periodicity() -> None:
 
 
 def test_bagnold_worked_example() -> None:
-    """SPEC §6.5: theta = 25 deg, phi0 = 0.6, d_s = 0.5 mm, H = 0.02 m."""
+    """docs/physics.md §6.5: theta = 25 deg, phi0 = 0.6, d_s = 0.5 mm, H = 0.02 m."""
     theta, H = np.radians(25.0), 0.02
     assert bagnold_inertial_number(theta_rad=theta, mu1=MU1, mu2=MU2, I0=I0) == pytest.approx(
         0.133, abs=5e-4
@@ -267,7 +267,7 @@ def test_bagnold_profile_balances_mu_i_stress() -> None:
         - bagnold_profile(z - dz, H=H, theta_rad=theta, **GRAINS)
     ) / (2 * dz)
     p = rho * g * np.cos(theta) * (H - z)
-    # m -> inf and no cap: the pure mu(I) law of SPEC §1.8.
+    # m -> inf and no cap: the pure mu(I) law of docs/physics.md §1.8.
     eta = mu_i_viscosity(
         gamma_dot,
         p,
@@ -292,7 +292,7 @@ def test_bagnold_rejects_non_flowing_angles() -> None:
 
 @pytest.mark.parametrize(("eta_max", "u_surface"), [(1e3, 9.5e-4), (1e6, 3.8e-4)])
 def test_creep_matches_spec_examples(eta_max: float, u_surface: float) -> None:
-    """SPEC §6.5, theta = 18 deg, m = 100 s: u(H) = 9.5e-4 / 3.8e-4 m/s."""
+    """docs/physics.md §6.5, theta = 18 deg, m = 100 s: u(H) = 9.5e-4 / 3.8e-4 m/s."""
     theta, H, g = np.radians(18.0), 0.02, 9.81
     rho = GRAINS["phi0"] * RHO_G
     depth = np.linspace(0.0, H, 200_001)

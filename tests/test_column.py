@@ -1,4 +1,4 @@
-"""Stratified column end to end at the smoke tier (dx = 0.02 m, 4 s; SPEC §5.1)."""
+"""Stratified column end to end at the smoke tier (dx = 0.02 m, 4 s; docs/physics.md §5.1)."""
 
 import math
 
@@ -19,7 +19,7 @@ def run(tmp_path, **sets):
 
 
 def test_reference_sampled_like_the_probes_on_the_exact_particle_set():
-    # SPEC §5.1: Shepard sampling of the exact field on the hydrostatic particle set at
+    # docs/physics.md §5.1: Shepard sampling of the exact field on the hydrostatic particle set at
     # dx = 0.01 gives 967.81 / 1991.09 / 3912.01 Pa (the kink at the interface adds ~39 Pa).
     params = CASE.resolve("standard", sets={"initial_state": "hydrostatic"})
     scene = CASE.build(params)
@@ -70,7 +70,7 @@ def test_molteni_across_phases_is_detected_as_unstable_with_a_clear_message(tmp_
 
 
 def test_traditional_baseline_compacts_through_the_bottom_wall(tmp_path):
-    # The paper's failing baseline (SPEC §1.5: bottom rows pass through the wall).
+    # The paper's failing baseline (docs/physics.md §1.5: bottom rows pass through the wall).
     res = run(tmp_path, density_diffusion="molteni_same_phase", initial_state="hydrostatic")
     assert res["metrics"]["n_wall_penetrations"] > 0
     assert any(e["kind"] == "wall_penetration" for e in res["events"])

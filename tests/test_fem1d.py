@@ -1,4 +1,4 @@
-"""Tests of the 1-D finite-element references in cases.fem1d (SPEC §6.2, §6.5, §6.6).
+"""Tests of the 1-D finite-element references in cases.fem1d (docs/physics.md §6.2, §6.5, §6.6).
 
 Error estimates used for the tolerances:
 
@@ -137,7 +137,7 @@ def test_fe_profiles_hit_requested_times_and_conditions() -> None:
 
 
 def test_two_layer_tends_to_exact_steady_profile() -> None:
-    """Long time limit is SPEC §6.2's two-layer profile, which is in the P2 space: exact.
+    """Long time limit is docs/physics.md §6.2's two-layer profile, which is in the P2 space: exact.
 
     The slowest decay rate is at least ``pi**2 min(mu)/(max(rho) L**2)`` (Rayleigh quotient), so
     at ``T = 30 max(rho) L**2/(pi**2 min(mu))`` the transient is below ``e^{-30} ~ 1e-13``.

@@ -1,4 +1,4 @@
-"""Walls, signed distance, ghost layers and lattice filling (SPEC §2.1)."""
+"""Walls, signed distance, ghost layers and lattice filling (docs/physics.md §2.1)."""
 
 import numpy as np
 import pytest
@@ -18,7 +18,7 @@ def test_signed_distance_sides_and_corners():
 
 
 def test_column_ghost_count_and_layout():
-    # SPEC §5.1: 4 rows under the 0.6 m floor extended by 4 dx each side (68 x 4) and 4
+    # docs/physics.md §5.1: 4 rows under the 0.6 m floor extended by 4 dx each side (68 x 4) and 4
     # columns beside each 0.45 m wall (45 x 4), less the 3 + 3 corner points farther than
     # 2h from the fluid corner.
     g = build_ghosts([TANK], 0.01)

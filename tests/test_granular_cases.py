@@ -13,7 +13,7 @@ from cases.harness import run_case
 from cases.registry import get_case
 from solver.particles import KIND_FLUID
 
-# Paper particle counts (Qi et al. 2022, §4.3-4.5, ghosts included); SPEC §5.5a finds the
+# Paper particle counts (Qi et al. 2022, §4.3-4.5, ghosts included); docs/physics.md §5.5a finds the
 # geometry's counts within 2 % of them, which is the bound here.
 PAPER_COUNTS = {"tajnesaei-dry": 4476, "grilli-submerged": 118718, "viroulet-subaerial": 76639}
 
@@ -75,7 +75,7 @@ def test_grilli_hydrostatic_start_and_pore_water() -> None:
     top = 0.196 + 0.092
     expected = 1000.0 * g * (0.33 - top) + 1892.0 * g * (top - pt.y[grains])
     np.testing.assert_allclose(p[grains], expected, rtol=1e-12)
-    # pore water hydrostatic (SPEC §1.9b): p_e starts as (rho_m - rho_w) g (top - y)
+    # pore water hydrostatic (docs/physics.md §1.9b): p_e starts as (rho_m - rho_w) g (top - y)
     p_pw = c0**2 * (pt.rho_w[grains] - 1000.0)
     np.testing.assert_allclose(p[grains] - p_pw, 892.0 * g * (top - pt.y[grains]), rtol=1e-9)
     # m = rho(0) dx^2: every volume starts at dx^2

@@ -1,9 +1,9 @@
 """Granular physics: mu(I) rheology, the viscosity pass, the friction boundary, pore pressure,
-and small granular scenes (SPEC §1.7-1.10, §2.5, §6.5-6.7).
+and small granular scenes (docs/physics.md §1.7-1.10, §2.5, §6.5-6.7).
 
 Unit tests call the kernels directly on hand-made inputs; the scene tests run a periodic dry
 layer on a tilted-gravity floor (SPEC §6.5-6.6, against the 1-D FE reference) and a submerged
-layer at rest in a closed box (SPEC §6.7).
+layer at rest in a closed box (docs/physics.md §6.7).
 """
 
 from __future__ import annotations
@@ -49,7 +49,7 @@ G = 9.81
 
 
 def _mu(inertial: np.ndarray) -> np.ndarray:
-    """mu(I) of SPEC §1.8 (Eq. 25), written out independently of the solver."""
+    """mu(I) of docs/physics.md §1.8 (Eq. 25), written out independently of the solver."""
     return MU1 + (MU2 - MU1) / (I0 / inertial + 1.0)
 
 
@@ -62,7 +62,7 @@ def _eta(gdot, pe, *, m=100.0, eta_min=1e-3, eta_max=1e3, d_s=5e-4, rho_star=250
 
 def test_simple_shear_stress_is_mu_of_i_times_pe():
     # m = 1e6 s makes exp(-m gdot) = 0 for gdot >= 1e-2; eta stays in (0.038, 6.4e6) Pa s,
-    # inside [1e-9, 1e9]: neither bound acts, so eta gdot = mu(I) p_e (SPEC E5)
+    # inside [1e-9, 1e9]: neither bound acts, so eta gdot = mu(I) p_e (docs/physics.md §1.1, E5)
     for gdot in (1e-2, 1.0, 1e2):
         for pe in (10.0, 1e3, 1e5):
             eta = _eta(gdot, pe, m=1e6, eta_min=1e-9, eta_max=1e9)
@@ -110,7 +110,7 @@ def test_phase_table_carries_the_regime_constants():
     table = phase_table([Phase("water", 1000.0, 1e-3), Phase("grains", 1892.0, 1.0, gran)], 0)
     assert table[0, T_GRANULAR] == 0.0 and table[0, T_ETA] == 1e-3
     assert table[1, T_GRANULAR] == 1.0 and table[1, T_RHO_DRY] == 2500.0
-    # submerged grains use rho* = c_d rho_w of the water phase (SPEC §1.8)
+    # submerged grains use rho* = c_d rho_w of the water phase (docs/physics.md §1.8)
     assert table[1, T_RHO_SUB] == pytest.approx(0.4 * 1000.0)
 
 
@@ -253,7 +253,7 @@ def test_granular_particle_under_uniform_pressure():
     # m gdot = 2e6: Papanastasiou factor is 1; eta ~ 0.1 Pa s is far from both bounds
     np.testing.assert_allclose(eta[interior] * gdot[interior], _mu(inertial) * p, rtol=1e-9)
     np.testing.assert_allclose(eta[interior] * SHEAR, _mu(inertial) * p, rtol=1e-9)
-    # negative pressure: no frictional strength (SPEC §1.8), p_e clipped to 0
+    # negative pressure: no frictional strength (docs/physics.md §1.8), p_e clipped to 0
     eta_neg, _, pe_neg, _ = _viscosity_pass(_simple_shear, grains, -100.0)
     assert np.all(pe_neg == 0.0) and np.all(eta_neg == GRAINS.eta_min_pa_s)
 
@@ -279,7 +279,7 @@ def test_friction_normal_factor_from_plastic_to_elastic():
 
 def test_friction_leaves_receding_and_sliding_particles_alone():
     assert friction_impulse(0.2, 0.1, 0.0, 1.0, 0.001, D_GHOST, DX_F, 0.5, 0.5) == (0.0, 0.0)
-    # tangential motion only: no approach, no impulse (the SPEC §6.8 limitation)
+    # tangential motion only: no approach, no impulse (the docs/physics.md §6.8 limitation)
     assert friction_impulse(0.2, 0.0, 0.0, 1.0, 0.001, D_GHOST, DX_F, 0.5, 0.5) == (0.0, 0.0)
 
 
@@ -596,7 +596,7 @@ PE_SCALE = (RHO_M - RHO_W) * G * H_G  # p_e at the floor, 350 Pa
 
 
 def _submerged_scene(delta: float) -> Scene:
-    """Flat submerged granular layer under still water in a closed box (SPEC §6.7).
+    """Flat submerged granular layer under still water in a closed box (docs/physics.md §6.7).
 
     Hydrostatic start by layers (linear EOS), m = rho(0) dx^2, hydrostatic pore water.
     """

@@ -1,4 +1,4 @@
-"""Heinrich wedge case (SPEC §5.2): geometry and particle counts, short coupled runs."""
+"""Heinrich wedge case (docs/physics.md §5.2): geometry and particle counts, short coupled runs."""
 
 import math
 

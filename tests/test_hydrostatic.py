@@ -1,4 +1,4 @@
-"""The exact weakly-compressible hydrostatic reference (SPEC §5.1 numbers)."""
+"""The exact weakly-compressible hydrostatic reference (docs/physics.md §5.1 numbers)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Wendland C2 kernel (SPEC §1.3): normalisation, gradient, support, lattice moments."""
+"""Wendland C2 kernel (docs/physics.md §1.3): normalisation, gradient, support, lattice moments."""
 
 import numpy as np
 from scipy.integrate import quad

@@ -1,4 +1,4 @@
-"""Tests of cases.metrics against hand-computed values (SPEC §5.0, §5.1, §6)."""
+"""Tests of cases.metrics against hand-computed values (docs/physics.md §5.0, §5.1, §6)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Each physics term against a hand-computable case (SPEC §1.4-1.6, §2.2)."""
+"""Each physics term against a hand-computable case (docs/physics.md §1.4-1.6, §2.2)."""
 
 import numpy as np
 import pytest
@@ -16,7 +16,7 @@ def test_eos_linear_and_tait():
     c0 = 20.0
     assert pressure(1000.0, 1000.0, c0, 1.0) == 0.0
     assert np.isclose(pressure(1001.0, 1000.0, c0, 1.0), c0**2)
-    # Any gamma has sound speed c0 at rho0: dp/drho = c0^2 (SPEC E4).
+    # Any gamma has sound speed c0 at rho0: dp/drho = c0^2 (docs/physics.md §1.1, E4).
     eps = 1e-4
     for gamma in (0.1, 7.0):
         dp = pressure(1000 + eps, 1000, c0, gamma) - pressure(1000 - eps, 1000, c0, gamma)

@@ -158,7 +158,7 @@ def test_grilli_labels_and_row_counts(grilli: dict) -> None:
 
 def test_grilli_profiles_lie_in_the_gate_frame(grilli: dict) -> None:
     initial = grilli["0"]
-    # Gate face at x ~ 0 and the rear near B = (-0.1314, 0.288) of SPEC §5.4.
+    # Gate face at x ~ 0 and the rear near B = (-0.1314, 0.288) of docs/physics.md §5.4.
     assert abs(initial.x.max()) < 0.005
     assert -0.135 < initial.x.min() < -0.11
     assert np.all(np.abs(initial.y - 0.288) < 0.08)

@@ -1,5 +1,5 @@
 """Rigid bodies coupled to the fluid (SPEC §3, §2.2-2.3, §4.1): load balance, rest, flotation,
-and the no-fluid wedge through the coupled integrator (SPEC §6.10)."""
+and the no-fluid wedge through the coupled integrator (docs/physics.md §6.10)."""
 
 import math
 

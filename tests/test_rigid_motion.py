@@ -73,7 +73,7 @@ def test_polygon_area_centroid_inertia_match_closed_forms():
     # polar moment of a triangle about its centroid: A (a^2 + b^2 + c^2) / 36
     np.testing.assert_allclose(t.inertia_kg_m2, rho * area * sides2 / 36, rtol=1e-12)
     wedge = RigidBodySpec("wedge", WEDGE, 2000.0, slide(0.045, math.pi / 4))
-    assert wedge.mass_kg == pytest.approx(250.0, rel=1e-12)  # SPEC §5.2: M = 250 kg/m
+    assert wedge.mass_kg == pytest.approx(250.0, rel=1e-12)  # docs/physics.md §5.2: M = 250 kg/m
 
 
 def test_bad_bodies_are_rejected_with_a_clear_error():
@@ -160,7 +160,7 @@ def test_constrained_block_holds_when_tan_theta_le_mu(theta_deg, mu):
 def test_wedge_stops_after_049_m_of_vertical_travel_at_the_exact_time():
     spec = RigidBodySpec("wedge", WEDGE, 2000.0, slide(0.045, math.pi / 4, WEDGE_STOP))
     df = integrate_dry(spec, 0.7, DT)
-    a = G * math.sqrt(0.5) * (1.0 - 0.045)  # SPEC §6.10: g (sin 45 - mu cos 45)
+    a = G * math.sqrt(0.5) * (1.0 - 0.045)  # docs/physics.md §6.10: g (sin 45 - mu cos 45)
     t_exact = math.sqrt(2.0 * WEDGE_STOP / a)
     # Hermite root of the exactly integrated quadratic: round-off only
     assert df.attrs["t_stop"] == pytest.approx(t_exact, rel=1e-12)

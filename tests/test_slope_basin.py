@@ -1,5 +1,5 @@
 """Water at rest beside a 35/45 degree slope: reference, t = 0 state, slope ghosts, smoke run
-(SPEC §6.1, §2.1-2.2)."""
+(docs/physics.md §6.1, §2.1-2.2)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Standing wave (SPEC §6.9): gauges read the imposed surface; frequency near theory."""
+"""Standing wave (docs/physics.md §6.9): gauges read the imposed surface; frequency near theory."""
 
 import math
 

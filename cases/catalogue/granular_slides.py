@@ -8,7 +8,7 @@ slope (SPEC §2.1 step 4) so that their first row sits dx/2 off the slope withou
 water points on the Cartesian lattice closer than dx/2 to a grain or the walls are dropped. The
 start is hydrostatic by vertical integration through the layers (SPEC §4.3), with the pore water
 of submerged grains hydrostatic too (§1.9b). Each case switches on only the physics it needs
-(SPEC §5.6): no water phase, pore pressure or LES in the dry slide.
+(docs/physics.md §5.6): no water phase, pore pressure or LES in the dry slide.
 """
 
 from __future__ import annotations
@@ -146,7 +146,7 @@ class GranularSlide(Case):
     def initial_pressure(
         self, params: Mapping[str, Any], xy: np.ndarray, grain: bool
     ) -> np.ndarray:
-        """Hydrostatic total pressure by vertical integration (SPEC §4.3)."""
+        """Hydrostatic total pressure by vertical integration (docs/physics.md §4.3)."""
         g, d = params["gravity"], params["water_depth"] or 0.0
         y = xy[:, 1]
         if not grain:
@@ -385,7 +385,7 @@ class GranularSlide(Case):
 
 class TajnesaeiDry(GranularSlide):
     name = "tajnesaei-dry"
-    title = "Tajnesaei et al. (2018) dry granular slide on a 45 deg ramp (SPEC §5.3)"
+    title = "Tajnesaei et al. (2018) dry granular slide on a 45 deg ramp (docs/physics.md §5.3)"
     regime = "dry"
     reference_note = (
         "No experimental data: the Tajnesaei/Pilvar profiles were not found; the comparison "
@@ -395,7 +395,7 @@ class TajnesaeiDry(GranularSlide):
     profile_times = (0.0782, 0.1564, 0.2347)
     snapshot_times = (0.0, 0.0782, 0.1564, 0.2347)
     # free-slip ghosts leave the base to the friction boundary alone (SPEC §2.5, §6.8); the
-    # no-slip base lets the mu(I) stress act on the ramp and floor (SPEC §2.3 option)
+    # no-slip base lets the mu(I) stress act on the ramp and floor (docs/physics.md §2.3 option)
     validation_matrix = ({}, {"viscous_wall": "no_slip"})
     tiers = {
         "smoke": Tier(
@@ -427,7 +427,7 @@ class TajnesaeiDry(GranularSlide):
 
 class GrilliSubmerged(GranularSlide):
     name = "grilli-submerged"
-    title = "Grilli et al. (2017) submerged granular slide on a 35 deg slope (SPEC §5.4)"
+    title = "Grilli et al. (2017) submerged granular slide on a 35 deg slope (docs/physics.md §5.4)"
     regime = "submerged"
     gauges = {"G1": 0.6, "G2": 1.6, "G3": 2.6, "G4": 3.6}
     profile_times = (0.0, 0.02, 0.17, 0.32, 0.47, 0.62)

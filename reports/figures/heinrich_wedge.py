@@ -1,7 +1,7 @@
 """Heinrich rigid wedge: displacement, free surface and pressure fields (paper Figs. 6-8).
 
 No digitised Heinrich (1992) record exists here; the section says so and draws our curves with
-the exact no-fluid motion (SPEC §6.10) for scale.
+the exact no-fluid motion (docs/physics.md §6.10) for scale.
 """
 
 from __future__ import annotations

@@ -1,5 +1,5 @@
 """Stratified column: analogues of paper Fig. 4(a) (probe histories) and 4(b) (p against y),
-and the diffusion-form table of SPEC §1.5 with this suite's own numbers."""
+and the diffusion-form table of docs/physics.md §1.5 with this suite's own numbers."""
 
 from __future__ import annotations
 
@@ -214,7 +214,7 @@ def section(runs: list[dict[str, Any]]) -> str:
             f"[{matrix[0]['parameters']['metric_window_start']}, "
             f"{matrix[0]['parameters']['t_end']}] s.</p>"
         )
-    parts.append("<h3>Diffusion forms (cf. SPEC §1.5 table)</h3>")
+    parts.append("<h3>Diffusion forms (cf. docs/physics.md §1.5 table)</h3>")
     rows = [_row(r) for r in matrix]
     parts.append(table(rows).replace("&amp;ndash;", "&ndash;"))
     parts.append(_claim(matrix))
