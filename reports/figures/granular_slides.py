@@ -120,18 +120,29 @@ def _extent_figure(run: dict[str, Any]) -> str:
 
 def _nrmse_table(runs: list[dict[str, Any]]) -> str:
     rows = []
+    paper = PAPER_GRILLI_NRMSE["present model (paper)"]
     for name, (a, b) in PAPER_GRILLI_NRMSE.items():
-        rows.append({"model": name, "0.17 s": a, "0.47 s": b, "wall s": "", "dx": ""})
+        rows.append(
+            {"model": name, "0.17 s": a, "0.47 s": b, "wall s": "", "dx": "", "verdict": ""}
+        )
     for r in runs:
         m = r["metrics"]
         for shift in ("", "_shift0.12"):
+            ours = [number(m.get(f"nrmse_range_t{t}{shift}")) for t in ("0.17", "0.47")]
+            # against the paper's values, with the margin (paper - ours; negative: missed)
+            verdict = ", ".join(
+                f"{'pass' if v <= p else 'fail'} at {t} s (margin {p - v:+.3f})"
+                for t, v, p in zip(("0.17", "0.47"), ours, paper, strict=True)
+                if v == v
+            )
             rows.append(
                 {
                     "model": f"this suite ({r['variant']}{', +0.12 s' if shift else ''})",
-                    "0.17 s": number(m.get(f"nrmse_range_t0.17{shift}")),
-                    "0.47 s": number(m.get(f"nrmse_range_t0.47{shift}")),
+                    "0.17 s": ours[0],
+                    "0.47 s": ours[1],
                     "wall s": r["wall_s"],
                     "dx": r["dx"],
+                    "verdict": verdict or "n/a",
                 }
             )
     return table(rows)
