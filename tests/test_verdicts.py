@@ -179,3 +179,54 @@ def test_deviations_are_named_per_run_and_drawn(tmp_path):
         assert d.key in section and d.section in section
     summary = page.split("<h2 id='summary'>", 1)[1].split("<h2", 1)[0]
     assert "rkl2-viscosity" in summary
+
+
+def test_convergence_figure_draws_the_expected_slopes_and_the_verdict(tmp_path, monkeypatch):
+    from reports.figures import convergence
+
+    study = tmp_path / "c" / "converge-smoke" / "default"
+    study.mkdir(parents=True)
+    res = [
+        {
+            "dx": dx,
+            "n_particles": 1,
+            "n_steps": 1,
+            "wall_s": w,
+            "particle_steps": 1,
+            "status": "ok",
+            "errors": {"e": err},
+            "reference": {},
+        }
+        for dx, w, err in ((0.02, 1.0, 0.04), (0.01, 4.0, 0.01))
+    ]
+    orders = {
+        "e": {
+            "order": 2.0,
+            "pairwise": [2.0],
+            "expected": {"min": 1.0, "max": 2.5, "why": "w"},
+            "verdict": "pass",
+            "reason": "2.0 in the band",
+        }
+    }
+    (study / "converge.json").write_text(
+        json.dumps(
+            {
+                "case": "c",
+                "tier": "smoke",
+                "variant": "default",
+                "resolutions": res,
+                "orders": orders,
+            }
+        )
+    )
+    figures = []
+    monkeypatch.setattr(convergence, "svg", lambda fig: figures.append(fig) or "<svg></svg>")
+    page = convergence.section(tmp_path)
+    (fig,) = figures
+    labels = [line.get_label() for line in fig.axes[0].lines]
+    assert "expected order 1 (pass)" in labels and "expected order 2.5 (pass)" in labels
+    slope = next(ln for ln in fig.axes[0].lines if ln.get_label() == "expected order 1 (pass)")
+    (x0, x1), (y0, y1) = slope.get_xdata(), slope.get_ydata()
+    # through the finest point with slope 1 on log-log axes
+    assert (x0, y0) == (0.01, 0.01) and y1 / y0 == pytest.approx(x1 / x0)
+    assert "2.0 in the band" in page and ">pass<" in page
