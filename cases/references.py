@@ -69,8 +69,12 @@ def reference_root() -> Path:
         root = Path(override).expanduser()
         origin = f"${REFERENCE_DATA_ENV}"
     else:
-        # the reference_data package (package data of an install, the folder of a checkout)
-        root = Path(str(resources.files("reference_data")))
+        # the reference_data package (package data of an install, the folder of a checkout;
+        # an editable install made before it was a package does not map it: its folder then)
+        try:
+            root = Path(str(resources.files("reference_data")))
+        except ModuleNotFoundError:
+            root = Path(__file__).resolve().parent.parent / "reference_data"
         origin = "the reference_data package"
     if not root.is_dir():
         raise ReferenceDataError(f"reference data folder {root} (from {origin}) does not exist")
