@@ -333,8 +333,8 @@ def validate_summary(results: list[dict]) -> tuple[str, int]:
     lines = [
         f"validate summary: {len(results)} run(s), "
         f"{sum(bool(r.get('_reused')) for r in results)} reused; {n['passed']} passed, "
-        f"{n_failed} failed: {n['expected-fail']} expected-fail, {n['reported']} below a "
-        f"paper value (reported, not gated), {n['unexpected-fail']} unexpected-fail"
+        f"{n_failed} failed: {n['expected-fail']} expected-fail, {n['reported']} missed a "
+        f"reported criterion (paper values; not gated), {n['unexpected-fail']} unexpected-fail"
     ]
     for o in outcomes:
         if o.outcome in ("unexpected-fail", "reported"):

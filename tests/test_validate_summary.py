@@ -79,5 +79,5 @@ def test_a_missed_paper_value_is_reported_not_gated():
     finally:
         criteria.CRITERIA = orig
     assert n_unexpected == 0
-    assert "1 below a paper value (reported, not gated)" in text
+    assert "1 missed a reported criterion (paper values; not gated)" in text
     assert "reported: c|t|v: e <= 0.1 (0.2)" in text
