@@ -226,6 +226,7 @@ def run_case(
     """
     out_dir = Path(out_dir)
     digest = input_hash(case, params)
+    inputs = input_digests(case)  # taken with the hash, before the run
     result_path = out_dir / "result.json"
     if not force and (old := recorded_result(case, params, out_dir)) is not None:
         old["_reused"] = reuse_note(old)  # "_" keys stay out of the store (reports.store)
@@ -293,7 +294,7 @@ def run_case(
         "solver_fingerprint": solver_fingerprint(),
         "git_commit": git_commit(),
         "input_hash": digest,
-        "inputs": input_digests(case),
+        "inputs": inputs,
         "started_utc": started,
         "resumed_at_t": saved.t if saved is not None else None,
         "machine": {
