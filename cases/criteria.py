@@ -89,7 +89,7 @@ class ExpectedFailure:
 WCSPH_DENSITY = (
     "weakly-compressible validity: with c0 >= 10 u_max the density varies by about Ma^2 = 1 %; "
     "3 % is the accuracy bound of the stability maps for cases without data "
-    "(docs/physics.md, 'Equation of state')"
+    "(docs/physics.md §1.4)"
 )
 
 CRITERIA: tuple[Criterion, ...] = (
@@ -279,7 +279,16 @@ EXPECTED_FAILURES: tuple[ExpectedFailure, ...] = (
         "the traditional (Molteni-Colagrossi) density diffusion is the paper's failing "
         "baseline (§4.1): across the phases it diffuses the density jump and blows up within "
         "a few hundredths of a second; within each phase the bottom rows compact and cross the "
-        "wall (docs/physics.md, 'Density diffusion')",
+        "wall (docs/physics.md §1.5)",
+    ),
+    ExpectedFailure(
+        "heinrich-wedge",
+        "motion=planar",
+        ("max_density_deviation",),
+        "the free planar wedge (the cross-check of the 1-DOF model) strikes the floor instead "
+        "of the plastic stop; the impact's water-hammer pressure, of order rho_w c0 U, is an "
+        "artefact of weak compressibility that grows with c0 (docs/physics.md §5.2); measured "
+        "4.0 % at the smoke tier, the value blessed in reports/self_reference.json",
     ),
 )
 
