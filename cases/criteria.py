@@ -180,8 +180,8 @@ CRITERIA: tuple[Criterion, ...] = (
         0.05,
         "derived",
         "a verification case against an exact solution should stay within 5 % over the whole "
-        "run; without particle shifting the lattice disorders after about 0.2 s (reported, "
-        "not gated, until the convergence issue settles it)",
+        "run; without particle shifting the lattice disorders after about 0.2 s (not gated "
+        "until the convergence issue settles it)",
         gating=False,
     ),
     # standing wave ---------------------------------------------------------------------------

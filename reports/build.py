@@ -57,7 +57,8 @@ table{border-collapse:collapse;font-size:0.85em;margin:0.5em 0}
 td,th{border:1px solid #ccc;padding:3px 6px;text-align:left;vertical-align:top}
 th{background:#f0f0f0} .unstable{color:#b00} svg{max-width:100%;height:auto}
 table{display:block;max-width:100%;overflow-x:auto} td{overflow-wrap:anywhere}
-table.verdicts td:nth-child(10){min-width:22em;font-size:0.9em}
+table.verdicts{display:table;width:100%} table.verdicts td:nth-child(10){font-size:0.9em}
+table.verdicts td:nth-child(-n+2){white-space:nowrap}
 """
 
 
@@ -159,9 +160,10 @@ def build_site(
     body = [
         f"<h1>landslide-vv report</h1><p>Generated {now} from {len(runs)} run(s) in "
         f"<code>{html.escape(str(runs_dir))}</code>.</p>",
-        "<nav><b>Contents</b><ol>"
-        + "".join(f"<li><a href='#{a}'>{html.escape(t)}</a></li>" for a, t in toc)
-        + "</ol></nav>",
+        # one line of links, so the verdict matrix stays on the first screen
+        "<nav><b>Contents:</b> "
+        + " &middot; ".join(f"<a href='#{a}'>{html.escape(t)}</a>" for a, t in toc)
+        + "</nav>",
         "<h2 id='verdicts'>Verdicts</h2>",
         verdicts.section(runs, runs_dir, linked=set(by_case)),
         "<h2 id='summary'>Summary</h2>",
