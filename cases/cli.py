@@ -14,6 +14,7 @@ from pathlib import Path
 
 from cases.case import Case, CaseError, parse_sets
 from cases.convergence import converge, format_study
+from cases.criteria import run_outcomes
 from cases.declarative import load_case_file
 from cases.gate import DEFAULT_SELF_REFERENCE, DEFAULT_THRESHOLDS, main_check
 from cases.harness import (
@@ -102,10 +103,11 @@ def cmd_list(args: argparse.Namespace) -> int:
 
 
 def _print_result(result: dict, out: Path) -> None:
+    wall = result.get("_reused") or f"{result['wall_s']:.1f} s wall"
     print(
         f"{result['case']} [{result['tier']}] {result['variant']}: status {result['status']}, "
         f"{result['n_particles']} particles, {result['n_steps']} steps, "
-        f"{result['wall_s']:.1f} s wall -> {out / 'result.json'}"
+        f"{wall} -> {out / 'result.json'}"
     )
     if result.get("failure"):
         print(f"  {result['failure']}")
@@ -226,15 +228,21 @@ def cmd_validate(args: argparse.Namespace) -> int:
     # on a cluster a task uses all of its worker's numba threads (0), set by NUMBA_NUM_THREADS
     threads = 0 if args.scheduler else max(1, (os.cpu_count() or 1) // jobs)
     n_unstable = 0
+    done: list[dict] = []
+    bar = _progress_bar(len(tasks), args.quiet)
 
     def report(result: dict) -> None:
         nonlocal n_unstable
         record_result(result, args.history)
         n_unstable += result["status"] == "unstable"
-        print(
-            f"{result['case']} [{args.tier}] dx={result['dx']:g} {result['variant']}: "
-            f"{result['status']} ({result['wall_s']:.1f} s)",
-            flush=True,
+        done.append(result)
+        (outcome,) = run_outcomes([result])
+        took = result.get("_reused") or f"{result['wall_s']:.1f} s"
+        bar.update(1)
+        bar.write(
+            f"[{len(done)}/{len(tasks)}] {result['case']} [{args.tier}] dx={result['dx']:g} "
+            f"{result['variant']}: {result['status']}, {outcome.outcome} ({took})",
+            file=sys.stdout,
         )
 
     calls = [
@@ -263,6 +271,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
         with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
             for fut in as_completed([pool.submit(_validate_task, *c) for c in calls]):
                 report(fut.result())
+    bar.close()
     for name in names:
         case = _load(name, files.get(name))
         dxs = getattr(case, "convergence_dx", {}).get(args.tier)
@@ -303,7 +312,39 @@ def cmd_validate(args: argparse.Namespace) -> int:
         f"validate: done, {len(tasks)} run(s) {where}; "
         f"{n_unstable} stopped by their stability checks, as recorded in their results"
     )
-    return 0
+    summary, n_unexpected = validate_summary(done)
+    print(summary)
+    return 1 if n_unexpected else 0
+
+
+def _progress_bar(total: int, quiet: bool):
+    """N/M counter with the overall ETA on stderr (tqdm); its write() prints the run lines."""
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="run", desc="validate", file=sys.stderr, disable=quiet)
+
+
+def validate_summary(results: list[dict]) -> tuple[str, int]:
+    """The closing summary of validate (runs, reused, passed, failed by kind, the unexpected
+    ones by name) and the number of unexpected failures, which sets the exit status."""
+    outcomes = [run_outcomes([r])[0] for r in results]  # each run judged alone
+    n = Counter(o.outcome for o in outcomes)
+    n_failed = n["expected-fail"] + n["reported"] + n["unexpected-fail"]
+    lines = [
+        f"validate summary: {len(results)} run(s), "
+        f"{sum(bool(r.get('_reused')) for r in results)} reused; {n['passed']} passed, "
+        f"{n_failed} failed: {n['expected-fail']} expected-fail, {n['reported']} missed a "
+        f"reported criterion (paper values; not gated), {n['unexpected-fail']} unexpected-fail"
+    ]
+    for o in outcomes:
+        if o.outcome in ("unexpected-fail", "reported"):
+            what = "; ".join(
+                f"{v.criterion.name} ({v.value if v.margin is None else f'{v.value:.4g}'})"
+                for v in o.failed
+                if v.verdict == "fail"
+            )
+            lines.append(f"  {o.outcome}: {o.key}: {what}")
+    return "\n".join(lines), n["unexpected-fail"]
 
 
 def cmd_report(args: argparse.Namespace) -> int:
@@ -339,6 +380,19 @@ def cmd_converge(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_history(args: argparse.Namespace) -> int:
+    # imported here: the report modules load matplotlib, which the other commands do not need
+    from reports.figures.history import format_history, history_rows
+
+    path = Path(args.history) if args.history else default_history_path()
+    if not path.exists():
+        raise CaseError(f"no result store at {path} (run or validate first, or give --history)")
+    with closing(open_store(path)) as conn:
+        rows = history_rows(conn, args.metric, case=args.case, tier=args.tier)
+    print(format_history(rows))
+    return 0 if rows else 1
+
+
 def cmd_check(args: argparse.Namespace) -> int:
     return main_check(
         history=args.history,
@@ -350,6 +404,8 @@ def cmd_check(args: argparse.Namespace) -> int:
         spread_from=args.spread_from,
         show_all=args.all,
         bless_cases=args.cases,
+        cases=args.cases,
+        require_all=args.require_all,
     )
 
 
@@ -379,8 +435,82 @@ def _add_checkpoint_arguments(parser: argparse.ArgumentParser) -> None:
     )
 
 
+# Help lines of the options declared without one (filled in by _fill_help), by destination;
+# (command, destination) entries override. Every command's output folder is --out; the older
+# names (--runs, --site) stay as aliases.
+HELP = {
+    "case": "catalogue case name (landslide-vv list shows them)",
+    "tier": "resolution and duration: smoke, standard, paper or long",
+    "dx": "particle spacing in metres (overrides the tier's)",
+    "variant": "a named variant of the case (landslide-vv list shows them)",
+    "set": "override one parameter, e.g. --set c0=40 (repeatable)",
+    "out": "output folder of the run (default reports/runs/<case>/<tier>/<variant>)",
+    "quiet": "no progress output",
+    "force": "recompute even if a result of the same inputs exists",
+    "runs": "runs folder: results are written (and looked for) below it (--runs: old name)",
+    "site": "folder the HTML report is written to (--site: old name)",
+    "cases": "only these cases",
+    "no_report": "do not rebuild the HTML report at the end",
+    "thresholds": "experiment thresholds file (default cases/thresholds.json)",
+    "self_reference": "self-reference file (default reports/self_reference.json)",
+    "grid": "one axis of the grid: KEY=V1,V2,... (repeatable)",
+    "name": "name of the study (its folder under trade-<tier>/)",
+    ("show", "out"): "PNG file to write (default reports/setup/<case>.png)",
+    ("validate", "runs"): "runs folder to write every run under (--runs: old name)",
+    ("converge", "dx"): "the resolutions, coarsest to finest or any order (at least two)",
+    ("converge", "runs"): "runs folder to write the study under (--runs: old name)",
+    ("report", "runs"): "runs folder to draw from",
+    ("report", "site"): "folder to write index.html to (--site: old name)",
+}
+EXAMPLES = {
+    "list": "landslide-vv list",
+    "run": "landslide-vv run poiseuille --tier smoke --set c0=40",
+    "show": "landslide-vv show slope-basin --out setup.png",
+    "validate": "landslide-vv validate --tier smoke --cases poiseuille couette",
+    "converge": "landslide-vv converge poiseuille --dx 0.01 0.005 0.0025",
+    "report": "landslide-vv report --out reports/site",
+    "check": "landslide-vv check --tier smoke --cases poiseuille",
+    "history": "landslide-vv history u_l2_rel_max --case poiseuille",
+    "stability": "landslide-vv stability stratified-column --grid cfl=0.5,1.25,2.5",
+    "trade": "landslide-vv trade grilli-submerged --recorded-only",
+}
+
+
+def _fill_help(ap: argparse.ArgumentParser) -> None:
+    """Give every option of every command a help line and every command an example."""
+    for action in ap._actions:
+        if not isinstance(action, argparse._SubParsersAction):
+            continue
+        for command, parser in action.choices.items():
+            if command in EXAMPLES:
+                parser.epilog = f"example: {EXAMPLES[command]}"
+            for opt in parser._actions:
+                if opt.help is None:
+                    opt.help = HELP.get((command, opt.dest), HELP.get(opt.dest))
+
+
+class _Version(argparse.Action):
+    """--version: the package version and the commit (of the checkout, or built from)."""
+
+    def __init__(self, option_strings, dest, **kw):
+        super().__init__(option_strings, dest, nargs=0, default=argparse.SUPPRESS, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        from importlib.metadata import PackageNotFoundError, version
+
+        from cases.harness import git_commit
+
+        try:
+            number = version("landslide-vv")
+        except PackageNotFoundError:
+            number = "unknown"
+        print(f"landslide-vv {number} (commit {git_commit()})")
+        parser.exit()
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="landslide-vv", description=__doc__)
+    ap.add_argument("--version", action=_Version, help="print the version and commit, and exit")
     sub = ap.add_subparsers(dest="command", required=True)
     case_file_help = "a TOML case file (schema: cases/declarative.py); repeatable"
     ls = sub.add_parser("list", help="cases, tiers, particle counts and cost estimates")
@@ -410,7 +540,7 @@ def main(argv: list[str] | None = None) -> int:
     v.add_argument("--tier", default="standard")
     v.add_argument("--cases", nargs="*")
     v.add_argument("--case-file", action="append", default=[], metavar="PATH", help=case_file_help)
-    v.add_argument("--runs", default=str(DEFAULT_RUNS))
+    v.add_argument("--out", "--runs", dest="runs", default=str(DEFAULT_RUNS))
     v.add_argument("--site", default=str(DEFAULT_RUNS.parent / "site"))
     v.add_argument("--force", action="store_true")
     v.add_argument("--no-report", action="store_true")
@@ -438,12 +568,12 @@ def main(argv: list[str] | None = None) -> int:
     cv.add_argument("--tier", default="standard")
     cv.add_argument("--variant")
     cv.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    cv.add_argument("--runs", default=str(DEFAULT_RUNS))
+    cv.add_argument("--out", "--runs", dest="runs", default=str(DEFAULT_RUNS))
     cv.add_argument("--force", action="store_true")
     cv.add_argument("--quiet", action="store_true")
     rep = sub.add_parser("report", help="write the HTML report from the recorded runs")
     rep.add_argument("--runs", default=str(DEFAULT_RUNS))
-    rep.add_argument("--site", default=str(DEFAULT_RUNS.parent / "site"))
+    rep.add_argument("--out", "--site", dest="site", default=str(DEFAULT_RUNS.parent / "site"))
     rep.add_argument("--history", help="result store (default reports/history.sqlite)")
     c = sub.add_parser(
         "check",
@@ -470,14 +600,30 @@ def main(argv: list[str] | None = None) -> int:
         "--cases",
         nargs="+",
         metavar="CASE",
-        help="with --bless: bless only these cases, keeping every other entry as it is",
+        help="check (or with --bless: bless) only these cases; other entries are kept as they are",
+    )
+    c.add_argument(
+        "--require-all",
+        action="store_true",
+        help="fail when a self-referenced run is missing (default: missing runs are listed, "
+        "not failed, since a case not run has not regressed)",
     )
     c.add_argument("--thresholds", default=str(DEFAULT_THRESHOLDS))
     c.add_argument("--self-reference", default=str(DEFAULT_SELF_REFERENCE))
     c.add_argument("--runs", help="first record every result.json below this folder")
     c.add_argument("--all", action="store_true", help="list passing checks too")
+    hi = sub.add_parser(
+        "history",
+        help="one metric across commits, one row per commit, with change points "
+        "(e.g. landslide-vv history u_l2_rel_max --case poiseuille)",
+    )
+    hi.add_argument("metric", help="a metric name of result.json, e.g. u_l2_rel_max")
+    hi.add_argument("--case", help="only this case")
+    hi.add_argument("--tier", help="only this tier")
+    hi.add_argument("--history", help="result store (default reports/history.sqlite)")
     add_stability_parser(sub)
     add_trade_parser(sub)
+    _fill_help(ap)
     args = ap.parse_args(argv)
     handlers = {
         "list": cmd_list,
@@ -485,6 +631,7 @@ def main(argv: list[str] | None = None) -> int:
         "validate": cmd_validate,
         "report": cmd_report,
         "check": cmd_check,
+        "history": cmd_history,
         "converge": cmd_converge,
         "show": cmd_show,
         "stability": cmd_stability,

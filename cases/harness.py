@@ -27,6 +27,7 @@ import numpy as np
 
 import solver
 from cases.case import Case, CaseError
+from cases.inputs import changed_inputs, input_digests
 from cases.vtk import VtkSnapshots
 from solver.diagnostics import SimulationError
 from solver.simulation import (
@@ -41,7 +42,12 @@ from solver.simulation import (
 )
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
-DEFAULT_RUNS = REPO_ROOT / "reports" / "runs"
+# A checkout keeps its runs in reports/runs; an installed copy (no pyproject.toml beside the
+# packages) in ./landslide-vv/reports/runs of the working directory, never in site-packages.
+IS_CHECKOUT = (REPO_ROOT / "pyproject.toml").exists()
+WORK_ROOT = REPO_ROOT if IS_CHECKOUT else Path.cwd() / "landslide-vv"
+DEFAULT_RUNS = WORK_ROOT / "reports" / "runs"
+BUILD_COMMIT = Path(__file__).with_name("BUILD_COMMIT")  # stamped by setup.py into an install
 CHECKPOINT_FILE = "checkpoint.npz"
 # Wall seconds between checkpoints: a killed run loses at most this much, and writing one costs
 # a fraction of a second even for the largest catalogue runs.
@@ -49,7 +55,10 @@ DEFAULT_CHECKPOINT_EVERY_S = 120.0
 
 
 def git_commit() -> str:
-    """Commit of the working tree (with ``-dirty`` when it has local changes), or 'unknown'."""
+    """Commit of the working tree (with ``-dirty`` when it has local changes), or 'unknown';
+    for an installed copy, the commit it was built from."""
+    if not IS_CHECKOUT:
+        return BUILD_COMMIT.read_text().strip() if BUILD_COMMIT.exists() else "unknown"
     try:
         sha = subprocess.run(
             ["git", "rev-parse", "HEAD"], cwd=REPO_ROOT, capture_output=True, text=True, check=True
@@ -75,12 +84,39 @@ def solver_fingerprint() -> str:
 
 
 def input_hash(case: Case, params: Mapping[str, Any]) -> str:
-    """Identity of a run: case, every parameter and the solver source."""
+    """Identity of a run: case, every parameter, the solver source and every other input a
+    result depends on (case modules, reference data, package versions: cases.inputs)."""
     blob = json.dumps(
-        {"case": case.name, "params": _jsonable(params), "solver": solver_fingerprint()},
+        {
+            "case": case.name,
+            "params": _jsonable(params),
+            "solver": solver_fingerprint(),
+            "inputs": input_digests(case),
+        },
         sort_keys=True,
     )
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
+
+
+def reuse_note(result: Mapping[str, Any]) -> str:
+    """``reused (inputs unchanged since <commit>, <date>)`` for a result served from disk."""
+    commit = str(result.get("git_commit") or "unknown")
+    short = commit[:10] + ("-dirty" if commit.endswith("-dirty") else "")
+    return f"reused (inputs unchanged since {short}, {str(result.get('started_utc', '?'))[:10]})"
+
+
+def stale_result(
+    case: Case, params: Mapping[str, Any], out_dir: Path
+) -> tuple[dict[str, Any], list[str]] | None:
+    """The ``result.json`` in ``out_dir`` made from *other* inputs, with the input groups that
+    changed since (``cases.inputs.changed_inputs``); None when there is none or it is current."""
+    path = Path(out_dir) / "result.json"
+    if not path.exists():
+        return None
+    old = json.loads(path.read_text())
+    if old.get("input_hash") == input_hash(case, params):
+        return None
+    return old, changed_inputs(old.get("inputs"), input_digests(case))
 
 
 def variant_tag(case: Case, params: Mapping[str, Any], tier: str) -> str:
@@ -190,8 +226,10 @@ def run_case(
     """
     out_dir = Path(out_dir)
     digest = input_hash(case, params)
+    inputs = input_digests(case)  # taken with the hash, before the run
     result_path = out_dir / "result.json"
     if not force and (old := recorded_result(case, params, out_dir)) is not None:
+        old["_reused"] = reuse_note(old)  # "_" keys stay out of the store (reports.store)
         return old
     if not (np.isfinite(checkpoint_every_s) and checkpoint_every_s >= 0.0):
         raise CaseError(f"checkpoint_every_s must be >= 0 s (0: never), got {checkpoint_every_s}")
@@ -214,7 +252,7 @@ def run_case(
     except CheckpointError as err:
         if saved is None:
             raise
-        # same inputs, other observers: the case code and --vtk are not in the input hash
+        # same inputs, other observers: --vtk is not in the input hash
         _discard(ckpt_path, err)
         saved = None
         scene, observers, summary, failure = _simulate(*run, None)
@@ -256,6 +294,7 @@ def run_case(
         "solver_fingerprint": solver_fingerprint(),
         "git_commit": git_commit(),
         "input_hash": digest,
+        "inputs": inputs,
         "started_utc": started,
         "resumed_at_t": saved.t if saved is not None else None,
         "machine": {
