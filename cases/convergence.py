@@ -190,6 +190,7 @@ def gate_rows(runs_dir: Path | None, tier: str | None) -> list[GateRow]:
                     None,
                     "order in band" if verdict == "pass" else reason,
                     verdict == "pass",
+                    "ok" if verdict == "pass" else "regressed",
                 )
             )
     return rows

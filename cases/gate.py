@@ -364,6 +364,8 @@ class GateReport:
 
     rows: list[GateRow] = field(default_factory=list)
     n_runs: int = 0
+    # convergence studies whose observed orders were judged against their bands
+    n_studies: int = 0
 
     @property
     def failures(self) -> list[GateRow]:
@@ -372,8 +374,8 @@ class GateReport:
 
     @property
     def ok(self) -> bool:
-        """True when no comparison failed and some run was checked."""
-        return not self.failures and self.n_runs > 0
+        """True when no comparison failed and some run (or convergence study) was checked."""
+        return not self.failures and (self.n_runs > 0 or self.n_studies > 0)
 
     def counts(self) -> dict[str, int]:
         """Rows per kind (regressed, improved, changed, missing, new)."""
@@ -730,6 +732,8 @@ def main_check(
         return 2
     from cases.convergence import gate_rows
 
-    report.rows.extend(gate_rows(Path(runs_dir) if runs_dir else None, tier))
+    study_rows = gate_rows(Path(runs_dir) if runs_dir else None, tier)
+    report.rows.extend(study_rows)
+    report.n_studies = len({(r.case, r.variant) for r in study_rows})
     print(report.table(all_rows=show_all), file=out)
     return 0 if report.ok else 1
