@@ -101,6 +101,41 @@ DEVIATIONS: tuple[Deviation, ...] = (
         "§1.4",
         lambda r: float(_p(r).get("eos_gamma", 1.0)) == 1.0,
     ),
+    Deviation(
+        "viscous-regularisation",
+        "smaller regularisation of the viscous term",
+        "r^2 + 0.01 h^2 in the denominator of Eq. 17",
+        "viscous_regularisation = 1e-4 (eps in r^2 + eps h^2) in the verification flows",
+        "eps h^2 is a fixed fraction of h: at h = 2 dx the paper's value lowers the discrete "
+        "Laplacian by 1.5 % at every dx, a floor that no refinement at fixed h/dx removes",
+        "lattice sum of the Morris term (tests/test_physics_terms.py): -1.5 % with 0.01, -0.09 % "
+        "with 1e-4; Poiseuille L2 order 0.83 -> 2.17, Couette 1.07 -> 2.22 (standard study)",
+        "§1.6",
+        lambda r: float(_p(r).get("viscous_regularisation", 0.01)) != 0.01,
+    ),
+    Deviation(
+        "corrected-divergence",
+        "kernel-gradient-corrected velocity divergence",
+        "the plain SPH divergence sum_j (u_j - u_i) . grad W V_j in Eq. 6",
+        "velocity_divergence = corrected: the same sum with the renormalisation L_i (Taylor-Green)",
+        "a strained lattice reads a uniform strain as a compression: in the Taylor-Green vortex "
+        "the mean pressure drifts to 8x the dynamic pressure by 0.2 s and the lattice breaks up",
+        "Taylor-Green 50 x 50: u L2 error at 0.2 s 8.0 % plain, 1.4 % corrected",
+        "§1.5",
+        lambda r: _p(r).get("velocity_divergence") == "corrected",
+    ),
+    Deviation(
+        "strong-shifting",
+        "particle shifting at the delta+-SPH strength",
+        "Eq. 31 with 0.5 U_max h dt, |dr| capped at 0.1 dx",
+        "shifting_coefficient = 4 (Sun et al. 2017: CFL Ma (2h)^2), cap 0.25 dx (Taylor-Green)",
+        "at the paper's strength the shifting cannot re-order the lattice strained at the "
+        "vortex's hyperbolic points before it breaks up between 0.1 and 0.3 s",
+        "Taylor-Green 50 x 50, corrected divergence: kinetic-energy error at 0.5 s 12 % with 0.5, "
+        "0.6 % with 4",
+        "§1.11",
+        lambda r: float(_p(r).get("shifting_coefficient", 0.5)) != 0.5,
+    ),
 )
 
 
