@@ -4,17 +4,32 @@ from __future__ import annotations
 
 import argparse
 import os
+import sqlite3
 import sys
+import time
 from collections import Counter
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import closing
-from multiprocessing import get_context
 from pathlib import Path
 
 from cases.case import Case, CaseError, parse_sets
 from cases.convergence import converge, format_study
 from cases.declarative import load_case_file
+from cases.errors import (
+    STORE_ERRORS,
+    EnvironmentFaultError,
+    check_store,
+    describe_os_error,
+    describe_store_error,
+    ensure_writable_dir,
+)
+from cases.faults import (
+    clear_interrupted,
+    interrupted_validate,
+    record_dir,
+    run_local,
+    stop_on_sigterm,
+)
 from cases.gate import DEFAULT_SELF_REFERENCE, DEFAULT_THRESHOLDS, main_check
 from cases.harness import (
     CHECKPOINT_FILE,
@@ -23,6 +38,7 @@ from cases.harness import (
     run_case,
     variant_tag,
 )
+from cases.limits import add_limit_arguments, check_run, limits_environment
 from cases.registry import CATALOGUE, get_case
 from cases.show import draw_setup
 from cases.stability import (
@@ -123,6 +139,10 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.out
         else DEFAULT_RUNS / case.name / args.tier / variant_tag(case, params, args.tier)
     )
+    # the environment's faults before any computing (cases/errors.py)
+    ensure_writable_dir(out, "--out DIR")
+    history = args.history or default_history_path()
+    check_store(history)
     try:
         result = run_case(
             case,
@@ -140,9 +160,25 @@ def cmd_run(args: argparse.Namespace) -> int:
         hint = f"; --resume continues from {ckpt}" if ckpt.exists() else ""
         print(f"landslide-vv run: interrupted{hint}", file=sys.stderr)
         return 130
-    record_result(result, args.history)
     _print_result(result, out)
+    if result.get("failure"):
+        # the stability message goes to stderr too, where errors are looked for
+        print(f"landslide-vv run: stopped: {result['failure']}", file=sys.stderr)
+    try:
+        record_result(result, args.history)
+    except STORE_ERRORS as err:
+        raise EnvironmentFaultError(
+            f"{describe_store_error(err, history)}. The result is kept in {out / 'result.json'}"
+            f"; once the store is fixed, record it with: landslide-vv record {out}"
+        ) from None
     return 3 if result["status"] == "unstable" else 0
+
+
+def numba_thread_limit() -> int:
+    """The most numba threads a process gets here ($NUMBA_NUM_THREADS, else the cores)."""
+    import numba
+
+    return int(numba.config.NUMBA_NUM_THREADS)
 
 
 def _validate_task(
@@ -206,6 +242,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
     files = {load_case_file(path).name: path for path in args.case_file}
     names = [*(args.cases or ([] if files else CATALOGUE)), *files]
     runs = Path(args.runs)
+    # the environment's faults before any computing (cases/errors.py)
+    ensure_writable_dir(runs, "--runs DIR")
+    check_store(args.history or default_history_path())
     tasks = []
     for name in names:
         case = _load(name, files.get(name))
@@ -225,11 +264,13 @@ def cmd_validate(args: argparse.Namespace) -> int:
     jobs = max(1, min(args.jobs, len(tasks)))
     # on a cluster a task uses all of its worker's numba threads (0), set by NUMBA_NUM_THREADS
     threads = 0 if args.scheduler else max(1, (os.cpu_count() or 1) // jobs)
+    # a worker takes at most NUMBA_NUM_THREADS threads (_validate_task): say what it gets
+    threads = min(threads, numba_thread_limit()) if threads else 0
     n_unstable = 0
 
     def report(result: dict) -> None:
         nonlocal n_unstable
-        record_result(result, args.history)
+        _record_kept(result, args.history, runs)
         n_unstable += result["status"] == "unstable"
         print(
             f"{result['case']} [{args.tier}] dx={result['dx']:g} {result['variant']}: "
@@ -253,16 +294,22 @@ def cmd_validate(args: argparse.Namespace) -> int:
         )
         for n, s, dx, o in tasks
     ]
-    if args.scheduler:
-        _run_on_dask(args.scheduler, calls, report)
-    elif jobs == 1:
-        for call in calls:
-            report(_validate_task(*call))
-    else:
-        # spawn, not fork: a forked child of a process whose OpenMP threads already ran dies
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-            for fut in as_completed([pool.submit(_validate_task, *c) for c in calls]):
-                report(fut.result())
+    finished: set[int] = set()
+
+    def done(k: int, result: dict) -> None:
+        report(result)
+        finished.add(k)
+        clear_interrupted(tasks[k][3])
+
+    started = time.time()
+    try:
+        if args.scheduler:
+            _run_on_dask(args.scheduler, calls, report)
+        else:
+            # one by one, or in spawned worker processes, stopped at once on an interrupt
+            run_local(calls, jobs, _validate_task, done)
+    except KeyboardInterrupt:
+        return interrupted_validate(args.argv, [t[3] for t in tasks], finished, started)
     for name in names:
         case = _load(name, files.get(name))
         dxs = getattr(case, "convergence_dx", {}).get(args.tier)
@@ -306,6 +353,18 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 0
 
 
+def _record_kept(result: dict, history: str | None, runs: Path) -> None:
+    """Record a run whose result.json is written; a store fault says how to record it later."""
+    try:
+        record_result(result, history)
+    except STORE_ERRORS as err:
+        raise EnvironmentFaultError(
+            f"{describe_store_error(err, history or default_history_path())}. The results so "
+            f"far are kept in their run folders under {runs}; once the store is fixed, record "
+            f"them with: landslide-vv record {runs}"
+        ) from None
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from reports.build import build_site
     from reports.recorded import RECORDED
@@ -319,8 +378,13 @@ def cmd_show(args: argparse.Namespace) -> int:
     case = get_case(args.case)
     params = case.resolve(args.tier, dx=args.dx, variant=args.variant, sets=parse_sets(args.set))
     out = Path(args.out) if args.out else DEFAULT_RUNS.parent / "setup" / f"{case.name}.png"
+    check_run(case, params)
     print(draw_setup(case, params, out))
     return 0
+
+
+def cmd_record(args: argparse.Namespace) -> int:
+    return record_dir(args.dirs, args.history)
 
 
 def cmd_converge(args: argparse.Namespace) -> int:
@@ -476,9 +540,18 @@ def main(argv: list[str] | None = None) -> int:
     c.add_argument("--self-reference", default=str(DEFAULT_SELF_REFERENCE))
     c.add_argument("--runs", help="first record every result.json below this folder")
     c.add_argument("--all", action="store_true", help="list passing checks too")
+    rec = sub.add_parser(
+        "record",
+        help="record the result.json of run folders (and every one below them) in the history",
+    )
+    rec.add_argument("dirs", nargs="+", metavar="DIR")
+    rec.add_argument("--history", help="result store (default reports/history.sqlite)")
     add_stability_parser(sub)
     add_trade_parser(sub)
+    for name in ("run", "show", "validate", "converge", "stability", "trade"):
+        add_limit_arguments(sub.choices[name])
     args = ap.parse_args(argv)
+    args.argv = list(argv) if argv is not None else sys.argv[1:]
     handlers = {
         "list": cmd_list,
         "run": cmd_run,
@@ -489,12 +562,30 @@ def main(argv: list[str] | None = None) -> int:
         "show": cmd_show,
         "stability": cmd_stability,
         "trade": cmd_trade,
+        "record": cmd_record,
     }
+    saved_env = {k: os.environ.get(k) for k in limits_environment(args)}
+    os.environ.update(limits_environment(args))
     try:
-        return handlers[args.command](args)
-    except (CaseError, ConfigError) as err:
+        with stop_on_sigterm():
+            return handlers[args.command](args)
+    except (CaseError, ConfigError, EnvironmentFaultError) as err:
         print(f"landslide-vv: error: {err}", file=sys.stderr)
         return 2
+    except sqlite3.Error as err:
+        # an environment fault no handler caught: one line naming the path, no traceback
+        history = getattr(args, "history", None) or default_history_path()
+        print(f"landslide-vv: error: {describe_store_error(err, history)}", file=sys.stderr)
+        return 2
+    except OSError as err:
+        print(f"landslide-vv: error: {describe_os_error(err)}", file=sys.stderr)
+        return 2
+    finally:
+        for key, value in saved_env.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 if __name__ == "__main__":

@@ -27,6 +27,7 @@ import numpy as np
 
 import solver
 from cases.case import Case, CaseError
+from cases.limits import check_run
 from cases.vtk import VtkSnapshots
 from solver.diagnostics import SimulationError
 from solver.simulation import (
@@ -195,6 +196,8 @@ def run_case(
         return old
     if not (np.isfinite(checkpoint_every_s) and checkpoint_every_s >= 0.0):
         raise CaseError(f"checkpoint_every_s must be >= 0 s (0: never), got {checkpoint_every_s}")
+    # size and step bounds before anything is built at this dx (cases/limits.py)
+    check_run(case, params)
     started = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     t0 = time.perf_counter()
     ckpt_path = out_dir / CHECKPOINT_FILE

@@ -16,6 +16,20 @@ from scipy.spatial import cKDTree
 
 from .config import ConfigError
 
+# The most points one lattice (or one wall's ghost candidates) may hold before it is built: a
+# guard against a spacing or a domain that would exhaust memory. The V&V layer sets it from its
+# resource limits (cases/limits.py); 1e8 points is about 5 GB of temporaries.
+MAX_LATTICE_POINTS = 100_000_000
+
+
+def _check_lattice_size(n_points: int, dx: float, what: str) -> None:
+    if n_points > MAX_LATTICE_POINTS:
+        raise ConfigError(
+            f"dx = {dx:g} m would make {float(n_points):.2g} lattice points for {what} (about "
+            f"{n_points * 16 / 1e9:.2g} GB for their coordinates alone); the limit is "
+            f"{MAX_LATTICE_POINTS:.2g} points: use a larger dx"
+        )
+
 
 @dataclass(frozen=True)
 class Wall:
@@ -130,6 +144,8 @@ def build_ghosts(walls: list[Wall], dx: float, n_layers: int = 4) -> GhostLayer:
     if len(seg) == 0:
         return GhostLayer(np.zeros((0, 2)), np.zeros((0, 2)))
     lengths = np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1])
+    span = float(np.sum(lengths)) + 2.0 * n_layers * dx * len(seg)
+    _check_lattice_size(int(min(span / dx + len(seg), 1e30)) * n_layers, dx, "the wall ghosts")
     accepted: list[np.ndarray] = []
     normals: list[np.ndarray] = []
     occupied: dict[tuple[int, int], list[np.ndarray]] = {}
@@ -181,6 +197,8 @@ def lattice_points(
         raise ConfigError(f"dx must be > 0, got {dx}")
     poly = np.asarray(polygon, dtype=float)
     lo, hi = poly.min(axis=0), poly.max(axis=0)
+    extent = (hi - lo) / dx + 3.0
+    _check_lattice_size(int(min(float(extent[0]) * float(extent[1]), 1e30)), dx, "a region")
     i0 = np.floor((lo - origin) / dx).astype(int) - 1
     i1 = np.ceil((hi - origin) / dx).astype(int) + 1
     xs = origin[0] + (np.arange(i0[0], i1[0]) + 0.5) * dx

@@ -1,0 +1,174 @@
+"""Interruption and re-recording for the command line (issue 18).
+
+``stop_on_sigterm`` turns SIGTERM into the same ``KeyboardInterrupt`` as Ctrl-C, so both stop a
+command the same clean way. ``run_local`` runs the validation tasks in this process or in a pool
+of worker processes; on an interrupt it stops the workers at once (their checkpoints stay on
+disk) and re-raises, after which ``interrupted_validate`` marks each unfinished run folder with
+``interrupted.json``, prints the resume command and returns exit status 130. Runs that finished
+were recorded as each one finished. ``record_dir`` (``landslide-vv record DIR``) records the
+``result.json`` of run folders that a failed store write left out of the history.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import datetime as _dt
+import json
+import shlex
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterator, Sequence
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from contextlib import closing, contextmanager
+from multiprocessing import get_context
+from pathlib import Path
+from typing import Any
+
+from cases.errors import STORE_ERRORS, EnvironmentFaultError, describe_store_error
+
+INTERRUPTED_FILE = "interrupted.json"
+EXIT_INTERRUPTED = 130
+
+
+@contextmanager
+def stop_on_sigterm() -> Iterator[None]:
+    """Within the block, SIGTERM raises KeyboardInterrupt (main thread only; else no-op)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def _raise(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt(f"signal {signum}")
+
+    previous = signal.signal(signal.SIGTERM, _raise)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
+def _ignore_sigint() -> None:
+    # workers leave the decision to the parent, which stops them (a terminal's Ctrl-C reaches
+    # the whole process group)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+def run_local(
+    calls: Sequence[tuple],
+    jobs: int,
+    task: Callable[..., dict],
+    done: Callable[[int, dict], None],
+) -> None:
+    """Run ``task(*call)`` for every call, one by one (``jobs == 1``) or in ``jobs`` spawned
+    worker processes; ``done(index, result)`` as each finishes. On KeyboardInterrupt the
+    workers are terminated (no run is left computing) and the interrupt is re-raised."""
+    if jobs == 1:
+        for k, call in enumerate(calls):
+            done(k, task(*call))
+        return
+    # spawn, not fork: a forked child of a process whose OpenMP threads already ran dies
+    pool = ProcessPoolExecutor(
+        max_workers=jobs, mp_context=get_context("spawn"), initializer=_ignore_sigint
+    )
+    try:
+        futures = {pool.submit(task, *c): k for k, c in enumerate(calls)}
+        for fut in as_completed(futures):
+            done(futures[fut], fut.result())
+    except BaseException:
+        processes = list(getattr(pool, "_processes", {}).values())
+        pool.shutdown(wait=False, cancel_futures=True)
+        for proc in processes:
+            if proc.is_alive():
+                proc.terminate()
+        for proc in processes:
+            proc.join(timeout=10)
+        raise
+    pool.shutdown(wait=True)
+
+
+def resume_command(argv: Sequence[str]) -> str:
+    args = list(argv)
+    if "--resume" not in args:
+        args.append("--resume")
+    return "landslide-vv " + shlex.join(args)
+
+
+def interrupted_validate(
+    argv: Sequence[str], out_dirs: Sequence[Path], finished: set[int], started: float
+) -> int:
+    """Mark the unfinished runs of an interrupted ``validate`` and print how to resume."""
+    from cases.harness import CHECKPOINT_FILE
+
+    when = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+    marked = []
+    for k, out in enumerate(out_dirs):
+        result = out / "result.json"
+        if k in finished or (result.exists() and result.stat().st_mtime >= started):
+            continue
+        ckpt = out / CHECKPOINT_FILE
+        if not out.exists():
+            continue  # never started: nothing to mark
+        # a folder gone read-only is still named in the list below
+        with contextlib.suppress(OSError):
+            (out / INTERRUPTED_FILE).write_text(
+                json.dumps(
+                    {
+                        "status": "interrupted",
+                        "interrupted_utc": when,
+                        "checkpoint": str(ckpt) if ckpt.exists() else None,
+                        "resume": resume_command(argv),
+                    },
+                    indent=2,
+                )
+            )
+        marked.append((out, ckpt.exists()))
+    n_done = len(finished)
+    print(
+        f"landslide-vv validate: interrupted; {n_done} finished run(s) recorded, "
+        f"{len(marked)} run(s) marked interrupted ({INTERRUPTED_FILE}; checkpoints kept)",
+        file=sys.stderr,
+    )
+    for out, has_ckpt in marked:
+        note = "checkpoint kept" if has_ckpt else "no checkpoint yet"
+        print(f"  interrupted: {out} ({note})", file=sys.stderr)
+    print(f"resume with: {resume_command(argv)}", file=sys.stderr, flush=True)
+    return EXIT_INTERRUPTED
+
+
+def clear_interrupted(out: Path) -> None:
+    """A run folder whose run finished is no longer interrupted."""
+    (Path(out) / INTERRUPTED_FILE).unlink(missing_ok=True)
+
+
+def record_dir(dirs: Sequence[str], history: str | None) -> int:
+    """``landslide-vv record DIR ...``: record every ``result.json`` in or below each DIR."""
+    from reports.store import default_history_path, import_run_dirs, open_store, record_run
+
+    store = history or default_history_path()
+    for d in dirs:
+        if not Path(d).exists():
+            raise EnvironmentFaultError(f"{d}: no such file or folder; name a run folder")
+    try:
+        with closing(open_store(store)) as conn:
+            for d in dirs:
+                path = Path(d)
+                if path.is_file():
+                    try:
+                        result = json.loads(path.read_text())
+                    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+                        raise EnvironmentFaultError(f"{path}: not a result.json ({err})") from None
+                    record_run(conn, result)
+                    print(f"recorded {path} in {store}")
+                    continue
+                n_found = len(list(path.rglob("result.json")))
+                if n_found == 0:
+                    raise EnvironmentFaultError(f"{path}: holds no result.json; name a run folder")
+                try:
+                    n_new = import_run_dirs(conn, path)
+                except ValueError as err:
+                    raise EnvironmentFaultError(str(err)) from None
+                print(f"recorded {n_new} new of {n_found} result(s) from {path} in {store}")
+    except STORE_ERRORS as err:
+        raise EnvironmentFaultError(describe_store_error(err, store)) from None
+    return 0
