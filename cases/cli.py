@@ -14,7 +14,7 @@ from pathlib import Path
 
 from cases.case import Case, CaseError, parse_sets
 from cases.convergence import converge, format_study
-from cases.declarative import load_case_file
+from cases.declarative import REFERENCE_DIRS_ENV, load_case_file
 from cases.errors import (
     STORE_ERRORS,
     EnvironmentFaultError,
@@ -550,6 +550,14 @@ def main(argv: list[str] | None = None) -> int:
     add_trade_parser(sub)
     for name in ("run", "show", "validate", "converge", "stability", "trade"):
         add_limit_arguments(sub.choices[name])
+    for name in ("run", "list", "validate"):
+        sub.choices[name].add_argument(
+            "--allow-reference-dir",
+            action="append",
+            default=[],
+            metavar="DIR",
+            help="a folder besides the case file's own that its reference files may lie in",
+        )
     args = ap.parse_args(argv)
     args.argv = list(argv) if argv is not None else sys.argv[1:]
     handlers = {
@@ -564,8 +572,12 @@ def main(argv: list[str] | None = None) -> int:
         "trade": cmd_trade,
         "record": cmd_record,
     }
-    saved_env = {k: os.environ.get(k) for k in limits_environment(args)}
-    os.environ.update(limits_environment(args))
+    env = limits_environment(args)
+    if getattr(args, "allow_reference_dir", None):
+        dirs = [os.environ.get(REFERENCE_DIRS_ENV, ""), *args.allow_reference_dir]
+        env[REFERENCE_DIRS_ENV] = os.pathsep.join(d for d in dirs if d)
+    saved_env = {k: os.environ.get(k) for k in env}
+    os.environ.update(env)
     try:
         with stop_on_sigterm():
             return handlers[args.command](args)

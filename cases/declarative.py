@@ -155,7 +155,9 @@ Top level
 ``[references.<name>]`` (``"hydrostatic"`` is reserved)
 -------------------------------------------------------
 A time series read by ``cases.references.load_reference_csv``: ``file`` (str, required; a path
-relative to the TOML file), ``x_col`` (the time column, required), ``y_col`` (the value column,
+relative to the TOML file, in its folder or below: no other folder unless allowed with
+``--allow-reference-dir DIR``; a regular file of at most 8 MB and 100,000 rows),
+``x_col`` (the time column, required), ``y_col`` (the value column,
 required), ``x_scale``, ``y_scale`` (default 1; to s and to Pa or m), ``x_offset``,
 ``y_offset`` (default 0, in s and Pa or m, added after scaling: ``t = t_file x_scale +
 x_offset``), ``x_units``, ``y_units``, ``provenance`` (str, default ""). Times must increase.
@@ -208,6 +210,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import re
 import tomllib
 from collections.abc import Callable, Mapping
@@ -1133,9 +1136,36 @@ def _in_domain(domain: tuple[float, float, float, float], x: float, y: float | N
     return inside_x and (y is None or y0 - GEOMETRY_TOL_M <= y <= y1 + GEOMETRY_TOL_M)
 
 
+# Folders besides a case file's own from which its reference files may be read
+# (--allow-reference-dir DIR, which sets this variable, os.pathsep-separated; issue 18).
+REFERENCE_DIRS_ENV = "LANDSLIDE_VV_REFERENCE_DIRS"
+
+
+def allowed_reference_dirs(source: Path) -> list[Path]:
+    """The case file's folder, then the folders $LANDSLIDE_VV_REFERENCE_DIRS names."""
+    extra = [d for d in os.environ.get(REFERENCE_DIRS_ENV, "").split(os.pathsep) if d.strip()]
+    return [source.parent.resolve(), *(Path(d).expanduser().resolve() for d in extra)]
+
+
+def _confined_reference(source: Path, table: _Table, text: str) -> Path:
+    """The reference file ``text`` names, resolved relative to the case file, if it lies in an
+    allowed folder (symbolic links followed); else CaseFileReferenceError, nothing read."""
+    if not text.strip() or "\0" in text:
+        raise table.error("file", "a file name relative to the case file", text)
+    path = (source.parent / text).resolve()
+    allowed = allowed_reference_dirs(source)
+    if not any(path.is_relative_to(folder) for folder in allowed):
+        raise CaseFileReferenceError(
+            f"{source}: {table.key('file')} = {text!r} resolves to {path}, outside the case "
+            f"file's folder {allowed[0]}: a reference file must lie in that folder (or below "
+            "it); copy it there, or allow its folder with --allow-reference-dir DIR"
+        )
+    return path
+
+
 def _read_reference(source: Path, table: _Table) -> ReferenceCurve:
     text = table.text("file")
-    path = (source.parent / text).resolve()
+    path = _confined_reference(source, table, text)
     kwargs = {
         "x_col": table.text("x_col"),
         "y_col": table.text("y_col"),

@@ -8,8 +8,10 @@ memory so that the stored numbers stay traceable to their public source.
 from __future__ import annotations
 
 import csv
+import io
 import os
 import re
+import stat
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -26,6 +28,26 @@ GRILLI_GATE_X_M = 0.45
 _GRILLI_FILE = re.compile(
     r"slide_profile_t(?P<time>\d+(?:\.\d+)?)s(?P<variant>_sedInterFoam_variant)?"
 )
+
+
+# Bounds on a reference file (issue 18): the digitised curves are a few hundred rows and tens of
+# kB; a file past these is refused before it is parsed (and one past the size before it is read).
+MAX_REFERENCE_BYTES = 8_000_000
+MAX_REFERENCE_ROWS = 100_000
+# What an error message may quote from a file: short, name-like text only (never a line of a
+# file that is not a CSV, such as /etc/passwd's "root:x:0:0:...").
+_QUOTABLE = re.compile(r"[A-Za-z0-9_ .()\[\]%/+*#-]{1,40}")
+
+
+def _quoted(text: str) -> str:
+    """``text`` in quotes if it is short and name-like, else only its length."""
+    return repr(text) if _QUOTABLE.fullmatch(text) else f"a value of {len(text)} character(s)"
+
+
+def _header_text(header: list[str]) -> str:
+    shown = [_quoted(name) for name in header[:12]]
+    more = f", ... ({len(header)} in all)" if len(header) > 12 else ""
+    return f"[{', '.join(shown)}{more}]"
 
 
 class ReferenceDataError(ValueError):
@@ -78,13 +100,47 @@ def reference_root() -> Path:
 def _read_rows(path: Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
     """Header and (line number, fields) of every non-blank data row; the header is line 1."""
     try:
-        with path.open(newline="", encoding="utf-8-sig") as handle:
-            reader = csv.reader(handle, skipinitialspace=True)
-            lines = [(reader.line_num, row) for row in reader]
+        info = os.stat(path)
     except FileNotFoundError:
         raise ReferenceDataError(f"{path}: file not found") from None
-    except (OSError, UnicodeDecodeError, csv.Error) as exc:
-        raise ReferenceDataError(f"{path}: cannot be read as UTF-8 CSV text ({exc})") from exc
+    except OSError as exc:
+        raise ReferenceDataError(f"{path}: cannot be read ({exc.strerror})") from None
+    if not stat.S_ISREG(info.st_mode):
+        raise ReferenceDataError(
+            f"{path}: not a regular file (a device, pipe, socket or folder); name a CSV file"
+        )
+    if info.st_size > MAX_REFERENCE_BYTES:
+        raise ReferenceDataError(
+            f"{path}: {info.st_size / 1e6:.1f} MB is above the reference file limit of "
+            f"{MAX_REFERENCE_BYTES / 1e6:g} MB; thin the curve (a few thousand rows suffice)"
+        )
+    try:
+        with path.open("rb") as handle:
+            blob = handle.read(MAX_REFERENCE_BYTES + 1)  # bounded even if the file grew
+        if len(blob) > MAX_REFERENCE_BYTES:
+            raise ReferenceDataError(
+                f"{path}: above the reference file limit of {MAX_REFERENCE_BYTES / 1e6:g} MB"
+            )
+        text = blob.decode("utf-8-sig")
+        if "\0" in text:
+            raise ReferenceDataError(f"{path}: holds NUL bytes; expected UTF-8 CSV text")
+        reader = csv.reader(io.StringIO(text, newline=""), skipinitialspace=True)
+        lines = []
+        for row in reader:
+            lines.append((reader.line_num, row))
+            if len(lines) > MAX_REFERENCE_ROWS + 1:
+                raise ReferenceDataError(
+                    f"{path}: more than {MAX_REFERENCE_ROWS} data rows, the reference file "
+                    "limit; thin the curve (a few thousand rows suffice)"
+                )
+    except OSError as exc:
+        raise ReferenceDataError(f"{path}: cannot be read ({exc.strerror})") from None
+    except UnicodeDecodeError as exc:
+        raise ReferenceDataError(
+            f"{path}: cannot be read as UTF-8 CSV text (byte {exc.start} is not UTF-8)"
+        ) from None
+    except csv.Error as exc:
+        raise ReferenceDataError(f"{path}: cannot be read as CSV text ({exc})") from None
     lines = [(num, row) for num, row in lines if any(field.strip() for field in row)]
     if not lines:
         raise ReferenceDataError(f"{path}: file is empty; expected a header row and data rows")
@@ -94,7 +150,7 @@ def _read_rows(path: Path) -> tuple[list[str], list[tuple[int, list[str]]]]:
         if len(row) != len(header):
             raise ReferenceDataError(
                 f"{path}: line {num} has {len(row)} fields; expected {len(header)} as in the "
-                f"header {header}"
+                f"header {_header_text(header)}"
             )
     return header, rows
 
@@ -103,7 +159,9 @@ def _numeric_column(
     path: Path, header: list[str], rows: list[tuple[int, list[str]]], col: str
 ) -> NDArray[np.float64]:
     if col not in header:
-        raise ReferenceDataError(f"{path}: column {col!r} not found; the header has {header}")
+        raise ReferenceDataError(
+            f"{path}: column {col!r} not found; the header has {_header_text(header)}"
+        )
     index = header.index(col)
     values = np.empty(len(rows))
     for k, (num, row) in enumerate(rows):
@@ -113,7 +171,7 @@ def _numeric_column(
         except ValueError:
             values[k] = np.nan
         if not np.isfinite(values[k]):
-            what = "is empty" if not cell else f"holds {cell!r}"
+            what = "is empty" if not cell else f"holds {_quoted(cell)}"
             raise ReferenceDataError(
                 f"{path}: line {num}, column {col!r} {what}; expected a finite number"
             )
