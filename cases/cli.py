@@ -272,6 +272,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
         nonlocal n_unstable
         _record_kept(result, args.history, runs)
         n_unstable += result["status"] == "unstable"
+        if result.get("failure"):
+            print(f"{result['case']}: stopped: {result['failure']}", file=sys.stderr, flush=True)
         print(
             f"{result['case']} [{args.tier}] dx={result['dx']:g} {result['variant']}: "
             f"{result['status']} ({result['wall_s']:.1f} s)",

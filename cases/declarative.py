@@ -1092,8 +1092,48 @@ def _area_centroid(poly: np.ndarray) -> tuple[float, np.ndarray]:
     xn, yn = np.roll(x, -1), np.roll(y, -1)
     cross = x * yn - xn * y
     area = 0.5 * float(cross.sum())
+    if area == 0.0:  # degenerate: no centroid (and no division warnings)
+        return area, poly.mean(axis=0)
     centroid = np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)
     return area, centroid
+
+
+# A region's polygon is checked for crossing edges pair by pair: bounded so that a hostile file
+# cannot make that quadratic check run for hours.
+MAX_POLYGON_VERTICES = 10_000
+
+
+def _degenerate_area(poly: np.ndarray, area: float) -> bool:
+    """Zero area, or an area round-off small against the bounding box (collinear points)."""
+    span = poly.max(axis=0) - poly.min(axis=0)
+    return not abs(area) > 1e-12 * max(float(span[0] * span[1]), float(span @ span))
+
+
+def _self_crossing(poly: np.ndarray) -> tuple[int, int] | None:
+    """The first pair of non-adjacent edges of the closed polygon that cross, else None."""
+    a = poly
+    b = np.roll(poly, -1, axis=0)
+    n = len(a)
+
+    def orient(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
+            r[..., 0] - p[..., 0]
+        )
+
+    for i in range(n):
+        j = np.arange(i + 2, n)
+        if i == 0:
+            j = j[j != n - 1]  # the last edge shares vertex 0 with the first
+        if len(j) == 0:
+            continue
+        d1 = orient(a[i], b[i], a[j])
+        d2 = orient(a[i], b[i], b[j])
+        d3 = orient(a[j], b[j], a[i][None, :])
+        d4 = orient(a[j], b[j], b[i][None, :])
+        hit = (d1 * d2 < 0.0) & (d3 * d4 < 0.0)
+        if np.any(hit):
+            return i, int(j[np.argmax(hit)])
+    return None
 
 
 # Loading -------------------------------------------------------------------------------------
@@ -1369,11 +1409,23 @@ def _read_materials(
     for name, table in top.named("regions", required=True).items():
         phase = table.text("phase", choices=[*found.phases, *found.rigid])
         polygon = table.points("polygon", 3)
+        if len(polygon) > MAX_POLYGON_VERTICES:
+            raise table.error(
+                "polygon", f"at most {MAX_POLYGON_VERTICES} points", f"{len(polygon)} points"
+            )
         if not all(_in_domain(domain, x, y) for x, y in polygon):
             where = f"inside the domain ({_domain_text(domain)})"
             raise table.error("polygon", where, polygon.tolist())
+        crossing = _self_crossing(polygon)
+        if crossing is not None:
+            i, j = crossing
+            raise table.error(
+                "polygon",
+                f"a simple polygon (edges {i} and {j} cross: a bow-tie)",
+                polygon.tolist(),
+            )
         area = _area_centroid(polygon)[0]
-        if area == 0.0:
+        if _degenerate_area(polygon, area):
             raise table.error("polygon", "a polygon of non-zero area", polygon.tolist())
         if phase in found.rigid:
             if "initial_state" in table.data:

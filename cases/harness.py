@@ -28,8 +28,9 @@ import numpy as np
 import solver
 from cases.case import Case, CaseError
 from cases.limits import check_run
+from cases.scene_checks import check_bodies
 from cases.vtk import VtkSnapshots
-from solver.diagnostics import SimulationError
+from solver.diagnostics import SimulationError, conservation
 from solver.simulation import (
     Checkpoint,
     CheckpointError,
@@ -138,6 +139,7 @@ def _simulate(
     """Build the scene and observers and simulate, from ``saved`` if given; returns the scene,
     the case's observers, the summary and the failure message of a run its checks stopped."""
     scene = case.build(params)
+    check_bodies(scene, case.name)  # a body inside a wall, a bed or another body: exit 2
     observers = case.observers(params, scene)
     n_fluid, n_ghost = scene.particles.n_fluid, len(scene.particles) - scene.particles.n_fluid
     extra = []
@@ -156,8 +158,24 @@ def _simulate(
     except SimulationError as err:
         if not isinstance(err.summary, RunSummary):
             err.summary = RunSummary(n_fluid_initial=n_fluid, n_ghost=n_ghost)
+        _add_failing_state(scene, err)
         return scene, observers, err.summary, str(err)
     return scene, observers, summary, None
+
+
+def _add_failing_state(scene: Scene, err: SimulationError) -> None:
+    """Append the diagnostics of the state that failed the checks to the run's history, so
+    the metrics from it (max_density_deviation, mass_rel_change) include the failing step and
+    agree with the failure record."""
+    history = err.summary.history
+    t = err.info.t
+    if history and history[-1]["t"] >= t:
+        return
+    num, phy = scene.numerics, scene.physics
+    with np.errstate(all="ignore"):  # a non-finite state gives NaN rows, not warnings
+        history.append(
+            {"t": t, **conservation(scene.particles, phy.gravity_m_s2, num.c0_m_s, num.eos_gamma)}
+        )
 
 
 def recorded_result(case: Case, params: Mapping[str, Any], out_dir: Path) -> dict[str, Any] | None:
