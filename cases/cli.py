@@ -38,7 +38,7 @@ from cases.harness import (
     run_case,
     variant_tag,
 )
-from cases.limits import add_limit_arguments, check_run, limits_environment
+from cases.limits import add_limit_arguments, check_run, lattice_guard, limits_environment
 from cases.registry import CATALOGUE, get_case
 from cases.show import draw_setup
 from cases.stability import (
@@ -139,6 +139,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.out
         else DEFAULT_RUNS / case.name / args.tier / variant_tag(case, params, args.tier)
     )
+    check_run(case, params)  # size and step bounds before a folder is made (cases/limits.py)
     # the environment's faults before any computing (cases/errors.py)
     ensure_writable_dir(out, "--out DIR")
     history = args.history or default_history_path()
@@ -311,7 +312,8 @@ def cmd_validate(args: argparse.Namespace) -> int:
             # one by one, or in spawned worker processes, stopped at once on an interrupt
             run_local(calls, jobs, _validate_task, done)
     except KeyboardInterrupt:
-        return interrupted_validate(args.argv, [t[3] for t in tasks], finished, started)
+        outs = [t[3] for t in tasks]
+        return interrupted_validate(args.argv, outs, finished, started, args.history)
     for name in names:
         case = _load(name, files.get(name))
         dxs = getattr(case, "convergence_dx", {}).get(args.tier)
@@ -391,6 +393,9 @@ def cmd_record(args: argparse.Namespace) -> int:
 
 def cmd_converge(args: argparse.Namespace) -> int:
     case = get_case(args.case)
+    for dx in args.dx:  # every resolution's size before the first one runs
+        params = case.resolve(args.tier, dx=dx, variant=args.variant, sets=parse_sets(args.set))
+        check_run(case, params)
     study = converge(
         case,
         args.dx,
@@ -579,6 +584,7 @@ def main(argv: list[str] | None = None) -> int:
         dirs = [os.environ.get(REFERENCE_DIRS_ENV, ""), *args.allow_reference_dir]
         env[REFERENCE_DIRS_ENV] = os.pathsep.join(d for d in dirs if d)
     saved_env = {k: os.environ.get(k) for k in env}
+    saved_lattice = lattice_guard()
     os.environ.update(env)
     try:
         with stop_on_sigterm():
@@ -595,6 +601,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"landslide-vv: error: {describe_os_error(err)}", file=sys.stderr)
         return 2
     finally:
+        lattice_guard(saved_lattice)  # the limits of this command end with it
         for key, value in saved_env.items():
             if value is None:
                 os.environ.pop(key, None)

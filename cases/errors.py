@@ -60,8 +60,7 @@ def ensure_writable_dir(path: str | Path, flag: str) -> Path:
         os.close(fd)
         os.unlink(scratch)
     except OSError as err:
-        if err.filename is None:
-            err.filename = str(path)
+        err.filename = str(path)  # the folder asked for, not a scratch file in it
         raise EnvironmentFaultError(describe_os_error(err, "output folder", flag)) from None
     return path
 

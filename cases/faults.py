@@ -95,16 +95,28 @@ def resume_command(argv: Sequence[str]) -> str:
 
 
 def interrupted_validate(
-    argv: Sequence[str], out_dirs: Sequence[Path], finished: set[int], started: float
+    argv: Sequence[str],
+    out_dirs: Sequence[Path],
+    finished: set[int],
+    started: float,
+    history: str | Path | None = None,
 ) -> int:
-    """Mark the unfinished runs of an interrupted ``validate`` and print how to resume."""
+    """Mark the unfinished runs of an interrupted ``validate`` and print how to resume.
+
+    A run whose worker wrote its ``result.json`` just before it was stopped is recorded here."""
     from cases.harness import CHECKPOINT_FILE
+    from reports.store import record_result
 
     when = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     marked = []
     for k, out in enumerate(out_dirs):
         result = out / "result.json"
-        if k in finished or (result.exists() and result.stat().st_mtime >= started):
+        if k in finished:
+            continue
+        if result.exists() and result.stat().st_mtime >= started:
+            with contextlib.suppress(*STORE_ERRORS, ValueError):
+                record_result(json.loads(result.read_text()), history)
+                finished.add(k)
             continue
         ckpt = out / CHECKPOINT_FILE
         if not out.exists():

@@ -49,6 +49,7 @@ FORCE_SIZE_ENV = "LANDSLIDE_VV_FORCE_SIZE"
 # a lattice's bounding box holds more points than the polygon it fills
 LATTICE_FACTOR = 4
 FORCED_LATTICE_POINTS = 10**12
+PROBE_LATTICE_POINTS = 1_000_000
 
 
 class ResourceLimitError(CaseError):
@@ -146,6 +147,17 @@ def lattice_limit(limits: Limits) -> int:
     return int(min(FORCED_LATTICE_POINTS, LATTICE_FACTOR * limits.max_particles))
 
 
+def lattice_guard(value: int | None = None) -> int:
+    """The solver's lattice guard (``solver.geometry.MAX_LATTICE_POINTS``), set to ``value``
+    if given; returns the value before."""
+    from solver import geometry
+
+    before = geometry.MAX_LATTICE_POINTS
+    if value is not None:
+        geometry.MAX_LATTICE_POINTS = value
+    return before
+
+
 def check_run(
     case: Case, params: Mapping[str, Any], limits: Limits | None = None
 ) -> SizeEstimate | None:
@@ -155,11 +167,14 @@ def check_run(
     from solver import geometry
 
     limits = limits or current_limits()
-    geometry.MAX_LATTICE_POINTS = lattice_limit(limits)
     if limits.force:
+        geometry.MAX_LATTICE_POINTS = lattice_limit(limits)
         return None
     dx = float(params["dx"])
+    # the probe is small by construction; the guard bounds a probe that is not (a huge domain)
+    geometry.MAX_LATTICE_POINTS = max(lattice_limit(limits), PROBE_LATTICE_POINTS)
     est = estimate(case, params)
+    geometry.MAX_LATTICE_POINTS = lattice_limit(limits)
     if not est.n_particles <= limits.max_particles:
         raise ResourceLimitError(
             f"{case.name}: dx = {dx:g} m would make about {est.n_particles:.2g} particles "
