@@ -153,19 +153,27 @@ TOML_CASES = [
 ]
 
 
-def _extra_files(folder: Path) -> None:
-    """The files some rows name: a folder, a link out, a FIFO, big, long, binary, passwd."""
-    (folder / "sub").mkdir()
-    (folder / "link.csv").symlink_to("/etc/passwd")
-    os.mkfifo(folder / "pipe.csv")
-    with (folder / "big.csv").open("w") as fh:  # 9 MB, above the 8 MB limit
-        fh.write("t_s,s_exact_m\n")
-        fh.write(("0.1234567890,0.1234567890\n" * 1000) * 350)
-    with (folder / "rows.csv").open("w") as fh:  # 150,000 short rows, 1.2 MB
-        fh.write("t_s,s_exact_m\n")
-        fh.writelines(f"{k},{k}\n" for k in range(150_000))
-    (folder / "binary.csv").write_bytes(bytes(range(256)) * 4)
-    (folder / "passwd.csv").write_text("root:x:0:0:root:/root:/bin/bash\nbin:x:1:1::/:/sbin\n")
+def _extra_files(folder: Path, named: str) -> None:
+    """The file a row names, where it is one of: a folder, a link out, a FIFO, a big file, a
+    long file, a binary file, a copy of a passwd file."""
+    if 'file = "sub"' in named:
+        (folder / "sub").mkdir()
+    if 'file = "link.csv"' in named:
+        (folder / "link.csv").symlink_to("/etc/passwd")
+    if 'file = "pipe.csv"' in named:
+        os.mkfifo(folder / "pipe.csv")
+    if 'file = "big.csv"' in named:
+        with (folder / "big.csv").open("w") as fh:  # 9 MB, above the 8 MB limit
+            fh.write("t_s,s_exact_m\n")
+            fh.write(("0.1234567890,0.1234567890\n" * 1000) * 350)
+    if 'file = "rows.csv"' in named:
+        with (folder / "rows.csv").open("w") as fh:  # 150,000 short rows, 1.2 MB
+            fh.write("t_s,s_exact_m\n")
+            fh.writelines(f"{k},{k}\n" for k in range(150_000))
+    if 'file = "binary.csv"' in named:
+        (folder / "binary.csv").write_bytes(bytes(range(256)) * 4)
+    if 'file = "passwd.csv"' in named:
+        (folder / "passwd.csv").write_text("root:x:0:0:root:/root:/bin/bash\nbin:x:1:1::/:/sbin\n")
 
 
 @pytest.mark.parametrize(
@@ -179,7 +187,7 @@ def test_a_malformed_case_file_exits_2_naming_the_problem(edit, fragment, tmp_pa
         pts = np.column_stack([0.6 + 0.1 * np.cos(ring), 2.8 + 0.1 * np.sin(ring)])
         new = "polygon = " + json.dumps(pts.round(6).tolist())
     path = case_file(folder, old, new)
-    _extra_files(folder)
+    _extra_files(folder, new)
     t0 = time.perf_counter()
     rc, out, err = run_cli(
         [
