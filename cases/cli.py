@@ -156,6 +156,9 @@ def cmd_run(args: argparse.Namespace) -> int:
             resume=args.resume,
             checkpoint_every_s=args.checkpoint_every,
         )
+    except OSError as err:  # the run's own files (a disk that filled up while it ran)
+        err.filename = err.filename or str(out)
+        raise EnvironmentFaultError(describe_os_error(err, "run folder", "--out DIR")) from None
     except KeyboardInterrupt:
         ckpt = out / CHECKPOINT_FILE
         hint = f"; --resume continues from {ckpt}" if ckpt.exists() else ""
@@ -204,16 +207,20 @@ def _validate_task(
     numba.set_num_threads(min(threads, most) if threads > 0 else most)
     case = _load(name, case_file)
     params = case.resolve(tier, dx=dx, sets=sets)
-    return run_case(
-        case,
-        params,
-        Path(out),
-        tier=tier,
-        force=force,
-        progress=progress,
-        resume=resume,
-        checkpoint_every_s=checkpoint_every_s,
-    )
+    try:
+        return run_case(
+            case,
+            params,
+            Path(out),
+            tier=tier,
+            force=force,
+            progress=progress,
+            resume=resume,
+            checkpoint_every_s=checkpoint_every_s,
+        )
+    except OSError as err:  # the run's own files: named, and plain text across processes
+        err.filename = err.filename or out
+        raise EnvironmentFaultError(describe_os_error(err, "run folder", "--runs DIR")) from None
 
 
 def _run_on_dask(address: str, calls: list[tuple], report: Callable[[dict], None]) -> None:

@@ -46,6 +46,9 @@ def describe_os_error(err: OSError, what: str = "", flag: str = "") -> str:
     return f"{path}{where}: {reason}; {fix}{choose}"
 
 
+SCRATCH_BYTES = 64 * 1024
+
+
 def ensure_writable_dir(path: str | Path, flag: str) -> Path:
     """Make ``path`` (and parents) and prove it writable with a scratch file; EnvironmentFaultError
     names the path and the fix otherwise. Nothing is computed before this passes."""
@@ -57,8 +60,13 @@ def ensure_writable_dir(path: str | Path, flag: str) -> Path:
     try:
         path.mkdir(parents=True, exist_ok=True)
         fd, scratch = tempfile.mkstemp(dir=path, prefix=".write-test-")
-        os.close(fd)
-        os.unlink(scratch)
+        try:
+            # some bytes too: on a full disk an empty file can still be made
+            os.write(fd, b"\0" * SCRATCH_BYTES)
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+            os.unlink(scratch)
     except OSError as err:
         err.filename = str(path)  # the folder asked for, not a scratch file in it
         raise EnvironmentFaultError(describe_os_error(err, "output folder", flag)) from None
@@ -66,17 +74,35 @@ def ensure_writable_dir(path: str | Path, flag: str) -> Path:
 
 
 def describe_store_error(err: Exception, history: str | Path) -> str:
-    """One line for a history store that cannot be opened or written."""
+    """One line for a history store that cannot be opened or written (by SQLite result code)."""
     text = str(err)
-    if isinstance(err, sqlite3.OperationalError) and ("locked" in text or "busy" in text):
+    code = (getattr(err, "sqlite_errorcode", None) or 0) & 0xFF
+    other = "or use another store with --history PATH"
+    if code in (5, 6) or "locked" in text:  # SQLITE_BUSY, SQLITE_LOCKED
         return (
             f"{history}: the history store is locked ({text}) by another process; wait for it "
-            "to finish, or use another store with --history PATH"
+            f"to finish, {other}"
         )
-    if isinstance(err, sqlite3.DatabaseError):
+    if code == 13 or "full" in text:  # SQLITE_FULL
+        return (
+            f"{history}: the disk holding the history store is full ({text}); free space, {other}"
+        )
+    if code == 8:  # SQLITE_READONLY
+        return f"{history}: the history store is read-only ({text}); make it writable, {other}"
+    if code == 14:  # SQLITE_CANTOPEN
+        return (
+            f"{history}: the history store cannot be opened or created ({text}); it must be a "
+            f"file in a writable folder; fix the path, {other}"
+        )
+    if code == 10:  # SQLITE_IOERR
+        return (
+            f"{history}: the history store cannot be read or written ({text}: a full or failing "
+            f"disk, or a read-only folder); free space or fix the folder, {other}"
+        )
+    if code in (11, 26) or isinstance(err, sqlite3.DatabaseError):  # CORRUPT, NOTADB
         return (
             f"{history}: the history store is not a readable SQLite database ({text}); move it "
-            f"aside (mv {history} {history}.broken) to start a new one, or use --history PATH"
+            f"aside (mv {history} {history}.broken) to start a new one, {other}"
         )
     if isinstance(err, OSError):
         if err.filename is None:

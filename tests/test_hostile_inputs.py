@@ -476,6 +476,71 @@ def test_a_real_read_only_mount_when_available(tmp_path, capsys):
     assert_clean_error(rc, out, err, r"/proc/sys/landslide \(output folder\)")
 
 
+@pytest.fixture
+def tmpfs(tmp_path):
+    """``make(options)``: a tmpfs mounted with these options (read-only, or a tiny size for a
+    full disk); the test is skipped where this machine does not let us mount one."""
+    mounted: list[Path] = []
+
+    def make(options: str) -> Path:
+        mnt = tmp_path / f"mnt{len(mounted)}"
+        mnt.mkdir()
+        if os.geteuid() != 0 or not shutil.which("mount"):
+            pytest.skip("mounting a tmpfs needs root")
+        r = subprocess.run(
+            ["mount", "-t", "tmpfs", "-o", options, "tmpfs", str(mnt)], capture_output=True
+        )
+        if r.returncode != 0:
+            pytest.skip(f"cannot mount a tmpfs here: {r.stderr.decode().strip()}")
+        mounted.append(mnt)
+        return mnt
+
+    yield make
+    for mnt in mounted:
+        subprocess.run(["umount", "-l", str(mnt)], check=False)
+
+
+def test_a_real_read_only_file_system_and_a_real_full_disk(tmpfs, tmp_path, capsys):
+    ro = tmpfs("ro,size=64k")
+    hist = ["--history", str(tmp_path / "h.sqlite")]
+    rc, out, err = run_cli(["run", "poiseuille", "--out", str(ro / "p"), *hist], capsys)
+    assert_clean_error(
+        rc,
+        out,
+        err,
+        rf"{ro}/p \(output folder\): Read-only file system; the file system is read-only",
+    )
+    rc, out, err = run_cli(
+        ["validate", "--cases", "poiseuille", "--runs", str(ro), "--no-report", *hist], capsys
+    )
+    assert_clean_error(rc, out, err, rf"{ro} \(output folder\): Read-only file system.*--runs DIR")
+    rc, out, err = run_cli(
+        ["run", "poiseuille", "--out", str(tmp_path / "p"), "--history", str(ro / "h")], capsys
+    )
+    assert_clean_error(rc, out, err, rf"{ro}/h: the history store cannot be opened or created")
+    full = tmpfs("size=256k")
+    reports.store.open_store(full / "h.sqlite").close()
+    fd = os.open(full / "fill", os.O_WRONLY | os.O_CREAT)
+    try:
+        with pytest.raises(OSError, match="No space left"):
+            while True:
+                os.write(fd, b"\0" * 4096)
+    finally:
+        os.close(fd)
+    rc, out, err = run_cli(["run", "poiseuille", "--out", str(full / "p"), *hist], capsys)
+    assert_clean_error(
+        rc, out, err, rf"{full}/p \(output folder\): No space left on device; the disk is full"
+    )
+    rc, out, err = run_cli(
+        ["run", "poiseuille", "--out", str(tmp_path / "p"), "--history", str(full / "h.sqlite")],
+        capsys,
+    )
+    assert_clean_error(
+        rc, out, err, rf"{full}/h.sqlite: the history store cannot be read or written|is full"
+    )
+    assert not (tmp_path / "p" / "result.json").exists()  # refused before computing
+
+
 def test_a_corrupt_history_is_refused_before_computing(tmp_path, capsys):
     # issue row: history.sqlite overwritten with random bytes, then run / report / validate
     hist = tmp_path / "history.sqlite"
@@ -565,7 +630,7 @@ def test_disk_full_while_writing_the_result_exits_2_naming_the_path(tmp_path, ca
         ["run", "poiseuille", "--out", str(out_dir), "--history", str(tmp_path / "h")], capsys
     )
     assert_clean_error(
-        rc, out, err, rf"{out_dir}/result.json: No space left on device; the disk is full"
+        rc, out, err, rf"{out_dir}/result.json \(run folder\): No space left on device; the disk is full"
     )
 
 
