@@ -599,6 +599,14 @@ def main(argv: list[str] | None = None) -> int:
     except (CaseError, ConfigError, EnvironmentFaultError) as err:
         print(f"landslide-vv: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        # Ctrl-C or SIGTERM outside the places that handle it (run, validate's runs)
+        print(
+            f"landslide-vv {args.command}: interrupted; finished runs are kept in their folders "
+            "(run the command again, with --resume where it has one, to continue)",
+            file=sys.stderr,
+        )
+        return 130
     except sqlite3.Error as err:
         # an environment fault no handler caught: one line naming the path, no traceback
         history = getattr(args, "history", None) or default_history_path()

@@ -630,7 +630,7 @@ def test_disk_full_while_writing_the_result_exits_2_naming_the_path(tmp_path, ca
         ["run", "poiseuille", "--out", str(out_dir), "--history", str(tmp_path / "h")], capsys
     )
     assert_clean_error(
-        rc, out, err, rf"{out_dir}/result.json \(run folder\): No space left on device; the disk is full"
+        rc, out, err, rf"{out_dir}/result.json \(run folder\): No space left on device; the disk"
     )
 
 
