@@ -38,7 +38,14 @@ from cases.harness import (
     run_case,
     variant_tag,
 )
-from cases.limits import add_limit_arguments, check_run, lattice_guard, limits_environment
+from cases.limits import (
+    add_limit_arguments,
+    check_run,
+    current_limits,
+    lattice_guard,
+    lattice_limit,
+    limits_environment,
+)
 from cases.registry import CATALOGUE, get_case
 from cases.show import draw_setup
 from cases.stability import (
@@ -594,6 +601,8 @@ def main(argv: list[str] | None = None) -> int:
     saved_lattice = lattice_guard()
     os.environ.update(env)
     try:
+        # every command's lattices bounded by the limits (list and show build scenes too)
+        lattice_guard(lattice_limit(current_limits()))
         with stop_on_sigterm():
             return handlers[args.command](args)
     except (CaseError, ConfigError, EnvironmentFaultError) as err:
