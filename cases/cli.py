@@ -4,18 +4,33 @@ from __future__ import annotations
 
 import argparse
 import os
+import sqlite3
 import sys
+import time
 from collections import Counter
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from contextlib import closing
-from multiprocessing import get_context
 from pathlib import Path
 
 from cases.case import Case, CaseError, parse_sets
 from cases.convergence import converge, format_study
 from cases.criteria import run_outcomes
-from cases.declarative import load_case_file
+from cases.declarative import REFERENCE_DIRS_ENV, load_case_file
+from cases.errors import (
+    STORE_ERRORS,
+    EnvironmentFaultError,
+    check_store,
+    describe_os_error,
+    describe_store_error,
+    ensure_writable_dir,
+)
+from cases.faults import (
+    clear_interrupted,
+    interrupted_validate,
+    record_dir,
+    run_local,
+    stop_on_sigterm,
+)
 from cases.gate import DEFAULT_SELF_REFERENCE, DEFAULT_THRESHOLDS, main_check
 from cases.harness import (
     CHECKPOINT_FILE,
@@ -23,6 +38,14 @@ from cases.harness import (
     DEFAULT_RUNS,
     run_case,
     variant_tag,
+)
+from cases.limits import (
+    add_limit_arguments,
+    check_run,
+    current_limits,
+    lattice_guard,
+    lattice_limit,
+    limits_environment,
 )
 from cases.registry import CATALOGUE, get_case
 from cases.show import draw_setup
@@ -125,6 +148,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.out
         else DEFAULT_RUNS / case.name / args.tier / variant_tag(case, params, args.tier)
     )
+    check_run(case, params)  # size and step bounds before a folder is made (cases/limits.py)
+    # the environment's faults before any computing (cases/errors.py)
+    ensure_writable_dir(out, "--out DIR")
+    history = args.history or default_history_path()
+    check_store(history)
     try:
         result = run_case(
             case,
@@ -137,14 +165,33 @@ def cmd_run(args: argparse.Namespace) -> int:
             resume=args.resume,
             checkpoint_every_s=args.checkpoint_every,
         )
+    except OSError as err:  # the run's own files (a disk that filled up while it ran)
+        err.filename = err.filename or str(out)
+        raise EnvironmentFaultError(describe_os_error(err, "run folder", "--out DIR")) from None
     except KeyboardInterrupt:
         ckpt = out / CHECKPOINT_FILE
         hint = f"; --resume continues from {ckpt}" if ckpt.exists() else ""
         print(f"landslide-vv run: interrupted{hint}", file=sys.stderr)
         return 130
-    record_result(result, args.history)
     _print_result(result, out)
+    if result.get("failure"):
+        # the stability message goes to stderr too, where errors are looked for
+        print(f"landslide-vv run: stopped: {result['failure']}", file=sys.stderr)
+    try:
+        record_result(result, args.history)
+    except STORE_ERRORS as err:
+        raise EnvironmentFaultError(
+            f"{describe_store_error(err, history)}. The result is kept in {out / 'result.json'}"
+            f"; once the store is fixed, record it with: landslide-vv record {out}"
+        ) from None
     return 3 if result["status"] == "unstable" else 0
+
+
+def numba_thread_limit() -> int:
+    """The most numba threads a process gets here ($NUMBA_NUM_THREADS, else the cores)."""
+    import numba
+
+    return int(numba.config.NUMBA_NUM_THREADS)
 
 
 def _validate_task(
@@ -169,16 +216,20 @@ def _validate_task(
     numba.set_num_threads(min(threads, most) if threads > 0 else most)
     case = _load(name, case_file)
     params = case.resolve(tier, dx=dx, sets=sets)
-    return run_case(
-        case,
-        params,
-        Path(out),
-        tier=tier,
-        force=force,
-        progress=progress,
-        resume=resume,
-        checkpoint_every_s=checkpoint_every_s,
-    )
+    try:
+        return run_case(
+            case,
+            params,
+            Path(out),
+            tier=tier,
+            force=force,
+            progress=progress,
+            resume=resume,
+            checkpoint_every_s=checkpoint_every_s,
+        )
+    except OSError as err:  # the run's own files: named, and plain text across processes
+        err.filename = err.filename or out
+        raise EnvironmentFaultError(describe_os_error(err, "run folder", "--runs DIR")) from None
 
 
 def _run_on_dask(address: str, calls: list[tuple], report: Callable[[dict], None]) -> None:
@@ -208,6 +259,9 @@ def cmd_validate(args: argparse.Namespace) -> int:
     files = {load_case_file(path).name: path for path in args.case_file}
     names = [*(args.cases or ([] if files else CATALOGUE)), *files]
     runs = Path(args.runs)
+    # the environment's faults before any computing (cases/errors.py)
+    ensure_writable_dir(runs, "--runs DIR")
+    check_store(args.history or default_history_path())
     tasks = []
     for name in names:
         case = _load(name, files.get(name))
@@ -227,14 +281,18 @@ def cmd_validate(args: argparse.Namespace) -> int:
     jobs = max(1, min(args.jobs, len(tasks)))
     # on a cluster a task uses all of its worker's numba threads (0), set by NUMBA_NUM_THREADS
     threads = 0 if args.scheduler else max(1, (os.cpu_count() or 1) // jobs)
+    # a worker takes at most NUMBA_NUM_THREADS threads (_validate_task): say what it gets
+    threads = min(threads, numba_thread_limit()) if threads else 0
     n_unstable = 0
     done: list[dict] = []
     bar = _progress_bar(len(tasks), args.quiet)
 
     def report(result: dict) -> None:
         nonlocal n_unstable
-        record_result(result, args.history)
+        _record_kept(result, args.history, runs)
         n_unstable += result["status"] == "unstable"
+        if result.get("failure"):
+            print(f"{result['case']}: stopped: {result['failure']}", file=sys.stderr, flush=True)
         done.append(result)
         (outcome,) = run_outcomes([result])
         took = result.get("_reused") or f"{result['wall_s']:.1f} s"
@@ -261,16 +319,24 @@ def cmd_validate(args: argparse.Namespace) -> int:
         )
         for n, s, dx, o in tasks
     ]
-    if args.scheduler:
-        _run_on_dask(args.scheduler, calls, report)
-    elif jobs == 1:
-        for call in calls:
-            report(_validate_task(*call))
-    else:
-        # spawn, not fork: a forked child of a process whose OpenMP threads already ran dies
-        with ProcessPoolExecutor(max_workers=jobs, mp_context=get_context("spawn")) as pool:
-            for fut in as_completed([pool.submit(_validate_task, *c) for c in calls]):
-                report(fut.result())
+    finished: set[int] = set()
+
+    def finish(k: int, result: dict) -> None:
+        report(result)
+        finished.add(k)
+        clear_interrupted(tasks[k][3])
+
+    started = time.time()
+    try:
+        if args.scheduler:
+            _run_on_dask(args.scheduler, calls, report)
+        else:
+            # one by one, or in spawned worker processes, stopped at once on an interrupt
+            run_local(calls, jobs, _validate_task, finish)
+    except KeyboardInterrupt:
+        bar.close()
+        outs = [t[3] for t in tasks]
+        return interrupted_validate(args.argv, outs, finished, started, args.history)
     bar.close()
     for name in names:
         case = _load(name, files.get(name))
@@ -347,6 +413,18 @@ def validate_summary(results: list[dict]) -> tuple[str, int]:
     return "\n".join(lines), n["unexpected-fail"]
 
 
+def _record_kept(result: dict, history: str | None, runs: Path) -> None:
+    """Record a run whose result.json is written; a store fault says how to record it later."""
+    try:
+        record_result(result, history)
+    except STORE_ERRORS as err:
+        raise EnvironmentFaultError(
+            f"{describe_store_error(err, history or default_history_path())}. The results so "
+            f"far are kept in their run folders under {runs}; once the store is fixed, record "
+            f"them with: landslide-vv record {runs}"
+        ) from None
+
+
 def cmd_report(args: argparse.Namespace) -> int:
     from reports.build import build_site
     from reports.recorded import RECORDED
@@ -360,12 +438,20 @@ def cmd_show(args: argparse.Namespace) -> int:
     case = get_case(args.case)
     params = case.resolve(args.tier, dx=args.dx, variant=args.variant, sets=parse_sets(args.set))
     out = Path(args.out) if args.out else DEFAULT_RUNS.parent / "setup" / f"{case.name}.png"
+    check_run(case, params)
     print(draw_setup(case, params, out))
     return 0
 
 
+def cmd_record(args: argparse.Namespace) -> int:
+    return record_dir(args.dirs, args.history)
+
+
 def cmd_converge(args: argparse.Namespace) -> int:
     case = get_case(args.case)
+    for dx in args.dx:  # every resolution's size before the first one runs
+        params = case.resolve(args.tier, dx=dx, variant=args.variant, sets=parse_sets(args.set))
+        check_run(case, params)
     study = converge(
         case,
         args.dx,
@@ -473,6 +559,7 @@ EXAMPLES = {
     "history": "landslide-vv history u_l2_rel_max --case poiseuille",
     "stability": "landslide-vv stability stratified-column --grid cfl=0.5,1.25,2.5",
     "trade": "landslide-vv trade grilli-submerged --recorded-only",
+    "record": "landslide-vv record reports/runs/poiseuille",
 }
 
 
@@ -621,10 +708,27 @@ def main(argv: list[str] | None = None) -> int:
     hi.add_argument("--case", help="only this case")
     hi.add_argument("--tier", help="only this tier")
     hi.add_argument("--history", help="result store (default reports/history.sqlite)")
+    rec = sub.add_parser(
+        "record",
+        help="record the result.json of run folders (and every one below them) in the history",
+    )
+    rec.add_argument("dirs", nargs="+", metavar="DIR", help="run folders to record")
+    rec.add_argument("--history", help="result store (default reports/history.sqlite)")
     add_stability_parser(sub)
     add_trade_parser(sub)
+    for name in ("run", "show", "validate", "converge", "stability", "trade"):
+        add_limit_arguments(sub.choices[name])
+    for name in ("run", "list", "validate"):
+        sub.choices[name].add_argument(
+            "--allow-reference-dir",
+            action="append",
+            default=[],
+            metavar="DIR",
+            help="a folder besides the case file's own that its reference files may lie in",
+        )
     _fill_help(ap)
     args = ap.parse_args(argv)
+    args.argv = list(argv) if argv is not None else sys.argv[1:]
     handlers = {
         "list": cmd_list,
         "run": cmd_run,
@@ -636,12 +740,46 @@ def main(argv: list[str] | None = None) -> int:
         "show": cmd_show,
         "stability": cmd_stability,
         "trade": cmd_trade,
+        "record": cmd_record,
     }
+    env = limits_environment(args)
+    if getattr(args, "allow_reference_dir", None):
+        dirs = [os.environ.get(REFERENCE_DIRS_ENV, ""), *args.allow_reference_dir]
+        env[REFERENCE_DIRS_ENV] = os.pathsep.join(d for d in dirs if d)
+    saved_env = {k: os.environ.get(k) for k in env}
+    saved_lattice = lattice_guard()
+    os.environ.update(env)
     try:
-        return handlers[args.command](args)
-    except (CaseError, ConfigError) as err:
+        # every command's lattices bounded by the limits (list and show build scenes too)
+        lattice_guard(lattice_limit(current_limits()))
+        with stop_on_sigterm():
+            return handlers[args.command](args)
+    except (CaseError, ConfigError, EnvironmentFaultError) as err:
         print(f"landslide-vv: error: {err}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        # Ctrl-C or SIGTERM outside the places that handle it (run, validate's runs)
+        print(
+            f"landslide-vv {args.command}: interrupted; finished runs are kept in their folders "
+            "(run the command again, with --resume where it has one, to continue)",
+            file=sys.stderr,
+        )
+        return 130
+    except sqlite3.Error as err:
+        # an environment fault no handler caught: one line naming the path, no traceback
+        history = getattr(args, "history", None) or default_history_path()
+        print(f"landslide-vv: error: {describe_store_error(err, history)}", file=sys.stderr)
+        return 2
+    except OSError as err:
+        print(f"landslide-vv: error: {describe_os_error(err)}", file=sys.stderr)
+        return 2
+    finally:
+        lattice_guard(saved_lattice)  # the limits of this command end with it
+        for key, value in saved_env.items():
+            if value is None:
+                os.environ.pop(key, None)
+            else:
+                os.environ[key] = value
 
 
 if __name__ == "__main__":

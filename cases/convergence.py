@@ -8,22 +8,20 @@ particle count and steps in ``converge.json`` beside the runs.
 Every convergence metric of a case declares its expected band of observed orders
 (``Case.expected_order``: min, max and the derivation). A study passes a metric when the fitted
 order lies in the band and the finest-pair order is no more than ``FINEST_PAIR_SLACK`` below
-its minimum; ``landslide-vv check`` fails on a study that does not (:func:`gate_rows`).
+its minimum; ``landslide-vv check`` fails on a study that does not
+(:func:`cases.gate.convergence_rows`).
 """
 
 from __future__ import annotations
 
-import json
 import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 from cases.case import Case, CaseError
-from cases.gate import GateRow
-from cases.harness import DEFAULT_RUNS, run_case, variant_tag, write_json_atomic
+from cases.harness import run_case, variant_tag, write_json_atomic
 from cases.metrics import observed_order
-from cases.registry import CATALOGUE
 
 # How far the finest-pair order may fall below the band's minimum before the study fails: the
 # pairwise order of a three-grid study carries the noise of two errors, which at the errors
@@ -158,39 +156,3 @@ def format_study(study: Mapping[str, Any]) -> str:
             f"error estimate {ref.get('fe_error_estimate_m_s', math.nan):.2e} m/s"
         )
     return "\n".join(lines)
-
-
-def gate_rows(runs_dir: Path | None, tier: str | None) -> list[GateRow]:
-    """Gate rows (:class:`cases.gate.GateRow`) of every ``converge.json`` below ``runs_dir``
-    (default ``reports/runs``) of ``tier``: one per metric with an expected band, judged
-    against the band the case declares now (a band changed since the study ran applies)."""
-    rows = []
-    for path in sorted(Path(runs_dir or DEFAULT_RUNS).rglob("converge.json")):
-        study = json.loads(path.read_text())
-        if tier is not None and study.get("tier") != tier:
-            continue
-        case = CATALOGUE.get(study.get("case"))
-        expected = getattr(case, "expected_order", {}) if case is not None else {}
-        for name, (lo, hi, _why) in expected.items():
-            o = study.get("orders", {}).get(name)
-            if o is None:
-                continue
-            verdict, reason = band_verdict(o.get("order"), o.get("pairwise", []), (lo, hi))
-            finest = f", finest pair {o['pairwise'][-1]:.2f}" if o.get("pairwise") else ""
-            order = o.get("order")
-            rows.append(
-                GateRow(
-                    study["case"],
-                    study["tier"],
-                    f"converge:{study.get('variant', 'default')}",
-                    f"order({name})",
-                    f"[{lo:g}, {hi:g}]",
-                    ("n/a" if order is None else f"{order:.2f}") + finest,
-                    None,
-                    None,
-                    "order in band" if verdict == "pass" else reason,
-                    verdict == "pass",
-                    "ok" if verdict == "pass" else "regressed",
-                )
-            )
-    return rows

@@ -155,7 +155,9 @@ Top level
 ``[references.<name>]`` (``"hydrostatic"`` is reserved)
 -------------------------------------------------------
 A time series read by ``cases.references.load_reference_csv``: ``file`` (str, required; a path
-relative to the TOML file), ``x_col`` (the time column, required), ``y_col`` (the value column,
+relative to the TOML file, in its folder or below: no other folder unless allowed with
+``--allow-reference-dir DIR``; a regular file of at most 8 MB and 100,000 rows),
+``x_col`` (the time column, required), ``y_col`` (the value column,
 required), ``x_scale``, ``y_scale`` (default 1; to s and to Pa or m), ``x_offset``,
 ``y_offset`` (default 0, in s and Pa or m, added after scaling: ``t = t_file x_scale +
 x_offset``), ``x_units``, ``y_units``, ``provenance`` (str, default ""). Times must increase.
@@ -208,6 +210,7 @@ from __future__ import annotations
 
 import hashlib
 import math
+import os
 import re
 import tomllib
 from collections.abc import Callable, Mapping
@@ -1089,8 +1092,48 @@ def _area_centroid(poly: np.ndarray) -> tuple[float, np.ndarray]:
     xn, yn = np.roll(x, -1), np.roll(y, -1)
     cross = x * yn - xn * y
     area = 0.5 * float(cross.sum())
+    if area == 0.0:  # degenerate: no centroid (and no division warnings)
+        return area, poly.mean(axis=0)
     centroid = np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)
     return area, centroid
+
+
+# A region's polygon is checked for crossing edges pair by pair: bounded so that a hostile file
+# cannot make that quadratic check run for hours.
+MAX_POLYGON_VERTICES = 10_000
+
+
+def _degenerate_area(poly: np.ndarray, area: float) -> bool:
+    """Zero area, or an area round-off small against the bounding box (collinear points)."""
+    span = poly.max(axis=0) - poly.min(axis=0)
+    return not abs(area) > 1e-12 * max(float(span[0] * span[1]), float(span @ span))
+
+
+def _self_crossing(poly: np.ndarray) -> tuple[int, int] | None:
+    """The first pair of non-adjacent edges of the closed polygon that cross, else None."""
+    a = poly
+    b = np.roll(poly, -1, axis=0)
+    n = len(a)
+
+    def orient(p: np.ndarray, q: np.ndarray, r: np.ndarray) -> np.ndarray:
+        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
+            r[..., 0] - p[..., 0]
+        )
+
+    for i in range(n):
+        j = np.arange(i + 2, n)
+        if i == 0:
+            j = j[j != n - 1]  # the last edge shares vertex 0 with the first
+        if len(j) == 0:
+            continue
+        d1 = orient(a[i], b[i], a[j])
+        d2 = orient(a[i], b[i], b[j])
+        d3 = orient(a[j], b[j], a[i][None, :])
+        d4 = orient(a[j], b[j], b[i][None, :])
+        hit = (d1 * d2 < 0.0) & (d3 * d4 < 0.0)
+        if np.any(hit):
+            return i, int(j[np.argmax(hit)])
+    return None
 
 
 # Loading -------------------------------------------------------------------------------------
@@ -1133,9 +1176,36 @@ def _in_domain(domain: tuple[float, float, float, float], x: float, y: float | N
     return inside_x and (y is None or y0 - GEOMETRY_TOL_M <= y <= y1 + GEOMETRY_TOL_M)
 
 
+# Folders besides a case file's own from which its reference files may be read
+# (--allow-reference-dir DIR, which sets this variable, os.pathsep-separated; issue 18).
+REFERENCE_DIRS_ENV = "LANDSLIDE_VV_REFERENCE_DIRS"
+
+
+def allowed_reference_dirs(source: Path) -> list[Path]:
+    """The case file's folder, then the folders $LANDSLIDE_VV_REFERENCE_DIRS names."""
+    extra = [d for d in os.environ.get(REFERENCE_DIRS_ENV, "").split(os.pathsep) if d.strip()]
+    return [source.parent.resolve(), *(Path(d).expanduser().resolve() for d in extra)]
+
+
+def _confined_reference(source: Path, table: _Table, text: str) -> Path:
+    """The reference file ``text`` names, resolved relative to the case file, if it lies in an
+    allowed folder (symbolic links followed); else CaseFileReferenceError, nothing read."""
+    if not text.strip() or "\0" in text:
+        raise table.error("file", "a file name relative to the case file", text)
+    path = (source.parent / text).resolve()
+    allowed = allowed_reference_dirs(source)
+    if not any(path.is_relative_to(folder) for folder in allowed):
+        raise CaseFileReferenceError(
+            f"{source}: {table.key('file')} = {text!r} resolves to {path}, outside the case "
+            f"file's folder {allowed[0]}: a reference file must lie in that folder (or below "
+            "it); copy it there, or allow its folder with --allow-reference-dir DIR"
+        )
+    return path
+
+
 def _read_reference(source: Path, table: _Table) -> ReferenceCurve:
     text = table.text("file")
-    path = (source.parent / text).resolve()
+    path = _confined_reference(source, table, text)
     kwargs = {
         "x_col": table.text("x_col"),
         "y_col": table.text("y_col"),
@@ -1339,11 +1409,23 @@ def _read_materials(
     for name, table in top.named("regions", required=True).items():
         phase = table.text("phase", choices=[*found.phases, *found.rigid])
         polygon = table.points("polygon", 3)
+        if len(polygon) > MAX_POLYGON_VERTICES:
+            raise table.error(
+                "polygon", f"at most {MAX_POLYGON_VERTICES} points", f"{len(polygon)} points"
+            )
         if not all(_in_domain(domain, x, y) for x, y in polygon):
             where = f"inside the domain ({_domain_text(domain)})"
             raise table.error("polygon", where, polygon.tolist())
+        crossing = _self_crossing(polygon)
+        if crossing is not None:
+            i, j = crossing
+            raise table.error(
+                "polygon",
+                f"a simple polygon (edges {i} and {j} cross: a bow-tie)",
+                polygon.tolist(),
+            )
         area = _area_centroid(polygon)[0]
-        if area == 0.0:
+        if _degenerate_area(polygon, area):
             raise table.error("polygon", "a polygon of non-zero area", polygon.tolist())
         if phase in found.rigid:
             if "initial_state" in table.data:

@@ -31,6 +31,9 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, TextIO
 
+from cases.convergence import band_verdict
+from cases.harness import DEFAULT_RUNS
+from cases.registry import CATALOGUE
 from reports import store
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
@@ -664,6 +667,42 @@ def check(
     return report
 
 
+def convergence_rows(runs_dir: Path | None, tier: str | None) -> list[GateRow]:
+    """Gate rows of every ``converge.json`` below ``runs_dir``
+    (default ``reports/runs``) of ``tier``: one per metric with an expected band, judged
+    against the band the case declares now (a band changed since the study ran applies)."""
+    rows = []
+    for path in sorted(Path(runs_dir or DEFAULT_RUNS).rglob("converge.json")):
+        study = json.loads(path.read_text())
+        if tier is not None and study.get("tier") != tier:
+            continue
+        case = CATALOGUE.get(study.get("case"))
+        expected = getattr(case, "expected_order", {}) if case is not None else {}
+        for name, (lo, hi, _why) in expected.items():
+            o = study.get("orders", {}).get(name)
+            if o is None:
+                continue
+            verdict, reason = band_verdict(o.get("order"), o.get("pairwise", []), (lo, hi))
+            finest = f", finest pair {o['pairwise'][-1]:.2f}" if o.get("pairwise") else ""
+            order = o.get("order")
+            rows.append(
+                GateRow(
+                    study["case"],
+                    study["tier"],
+                    f"converge:{study.get('variant', 'default')}",
+                    f"order({name})",
+                    f"[{lo:g}, {hi:g}]",
+                    ("n/a" if order is None else f"{order:.2f}") + finest,
+                    None,
+                    None,
+                    "order in band" if verdict == "pass" else reason,
+                    verdict == "pass",
+                    "ok" if verdict == "pass" else "regressed",
+                )
+            )
+    return rows
+
+
 # CLI --------------------------------------------------------------------------------------
 def main_check(
     *,
@@ -730,9 +769,7 @@ def main_check(
     except (ValueError, RuntimeError, sqlite3.Error) as err:
         print(f"landslide-vv check: {err}", file=sys.stderr)
         return 2
-    from cases.convergence import gate_rows
-
-    study_rows = gate_rows(Path(runs_dir) if runs_dir else None, tier)
+    study_rows = convergence_rows(Path(runs_dir) if runs_dir else None, tier)
     report.rows.extend(study_rows)
     report.n_studies = len({(r.case, r.variant) for r in study_rows})
     print(report.table(all_rows=show_all), file=out)

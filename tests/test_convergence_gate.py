@@ -8,8 +8,8 @@ from pathlib import Path
 
 import pytest
 
-from cases.convergence import FINEST_PAIR_SLACK, band_verdict, gate_rows
-from cases.gate import main_check
+from cases.convergence import FINEST_PAIR_SLACK, band_verdict
+from cases.gate import convergence_rows, main_check
 from cases.registry import get_case
 
 
@@ -55,7 +55,7 @@ def test_gate_fails_a_study_whose_errors_do_not_fall(tmp_path: Path) -> None:
     _write(runs, _study("poiseuille", [3.4e-2, 1.5e-2, 1.1e-2]))
     # a healthy second-order study of another case, which must not fail
     _write(runs, _study("couette", [9.3e-3, 1.9e-3, 4.3e-4]))
-    rows = gate_rows(runs, "standard")
+    rows = convergence_rows(runs, "standard")
     by_case = {(r.case, r.ok) for r in rows}
     assert ("poiseuille", False) in by_case and ("couette", False) not in by_case
     empty_ref = tmp_path / "self_reference.json"
