@@ -126,10 +126,11 @@ CRITERIA: tuple[Criterion, ...] = (
             name,
             "u_l2_rel_max",
             "max",
-            0.03,
+            0.01,
             "measured",
             "tests/test_channel_flows.py: L2 velocity error against the exact start-up at "
-            "L/20 measured 1.5 % (Poiseuille) and 0.6 % (Couette); bound 3 %",
+            "L/20 measured 0.45 % (Poiseuille) and 0.19 % (Couette) to 0.2 s, 0.55 % and 0.19 % "
+            "to 0.5 s; bound 1 % (the paper's 0.01 h^2 regularisation gave 1.5 %)",
             variant="default" if name == "poiseuille" else "*",
             max_dx=0.005,
         )
@@ -142,7 +143,8 @@ CRITERIA: tuple[Criterion, ...] = (
         0.05,
         "measured",
         "tests/test_channel_flows.py: two-layer Poiseuille against the finite-element "
-        "reference, measured 2.0 % at L/10 (interface and walls carry the error); bound 5 %",
+        "reference, measured 2.9 % at L/10 and 0.70 % at L/20 (interface and walls carry the "
+        "error); bound 5 %",
         variant="eta_upper=2.5,rho_upper=2000.0",
     ),
     Criterion(
@@ -162,8 +164,9 @@ CRITERIA: tuple[Criterion, ...] = (
         "max",
         0.03,
         "measured",
-        "tests/test_channel_flows.py: before particle disorder sets in the decay follows "
-        "exp(2bt); velocity error measured 1.2 % at t = 0.1 s on 25 x 25 particles",
+        "tests/test_channel_flows.py: before the strained lattice breaks up the decay follows "
+        "exp(2bt) with either scheme; velocity error measured 0.5 % (1.2 % with the paper's "
+        "scheme) at t = 0.1 s on 25 x 25 particles",
     ),
     Criterion(
         "taylor-green",
@@ -171,18 +174,30 @@ CRITERIA: tuple[Criterion, ...] = (
         "max",
         0.02,
         "measured",
-        "tests/test_channel_flows.py: kinetic-energy error measured 0.7 % at t = 0.1 s",
+        "tests/test_channel_flows.py: kinetic-energy error measured 0.3 % (0.4 % with the "
+        "paper's scheme) at t = 0.1 s",
     ),
     Criterion(
         "taylor-green",
         "u_l2_rel_max",
         "max",
         0.05,
-        "derived",
-        "a verification case against an exact solution should stay within 5 % over the whole "
-        "run; without particle shifting the lattice disorders after about 0.2 s (not gated "
-        "until the convergence issue settles it)",
-        gating=False,
+        "measured",
+        "docs/error-budget.md: with the corrected divergence and delta+ shifting the largest "
+        "velocity error over the run is 3.0 / 1.4 / 0.25 % at 25 / 50 / 100 per side (the "
+        "paper's scheme, kept as the contrast variant, reaches 31 % and is not bound)",
+        variant="default",
+    ),
+    Criterion(
+        "taylor-green",
+        "ke_relerr_max",
+        "max",
+        0.01,
+        "paper",
+        "the convergence issue's target at 100 x 100 and Re 100, from PySPH's transport-velocity "
+        "and EDAC runs (about 1 %); measured 0.37 % (docs/error-budget.md)",
+        variant="default",
+        max_dx=0.01,
     ),
     # standing wave ---------------------------------------------------------------------------
     Criterion(
