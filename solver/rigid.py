@@ -57,6 +57,11 @@ class RigidBodySpec:
     polygon: np.ndarray
     density_kg_m3: float
     motion: ConstrainedSlide | PlanarContact
+    # Lubricating film: the polygon edge (vertex indices i, j) that lies on a wall. No fluid
+    # particle reaches that face, so without the film it takes no pressure at all; with it the
+    # face takes the fluid pressure interpolated linearly between its two ends
+    # (:func:`solver.rigid_coupling.film_load`). None: no film.
+    film_face: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
         poly = np.asarray(self.polygon, dtype=float)
@@ -80,6 +85,15 @@ class RigidBodySpec:
                 f"got {type(self.motion).__name__}"
             )
         object.__setattr__(self, "polygon", poly)
+        if self.film_face is not None:
+            i, j = (int(k) for k in self.film_face)
+            n = len(poly)
+            if not (0 <= i < n and 0 <= j < n and (j - i) % n == 1):
+                raise ConfigError(
+                    f"body {self.name!r}: film_face {self.film_face} must name an edge (i, i+1) "
+                    f"of its {n}-vertex polygon"
+                )
+            object.__setattr__(self, "film_face", (i, j))
 
     @cached_property
     def _moments(self) -> tuple[float, np.ndarray, float]:

@@ -29,7 +29,7 @@ from numba import njit, prange
 
 from .config import ConfigError
 from .geometry import GhostLayer, far_from
-from .kernels import dw_over_r
+from .kernels import dw_over_r, w_array
 from .momentum import pressure_pair, viscous_pair
 from .particles import KIND_FLUID, KIND_GHOST, ParticleSet, make_particles
 from .rigid import (
@@ -95,6 +95,49 @@ def ghost_reactions(
         fy[s] = -sy
 
 
+def film_load(
+    ends: np.ndarray,
+    x: np.ndarray,
+    y: np.ndarray,
+    p: np.ndarray,
+    rho: np.ndarray,
+    fluid: np.ndarray,
+    h: float,
+    centre: np.ndarray,
+    g_eff: np.ndarray,
+) -> tuple[np.ndarray, float, np.ndarray]:
+    """Force (2,), torque about ``centre`` and end pressures (2,) of a lubricating film.
+
+    ``ends`` (2, 2) are the face's end points in counter-clockwise order of the body polygon,
+    so the body's outward normal of the face is the right-hand normal of ``ends[1] - ends[0]``.
+    The film pressure at each end is extrapolated from the fluid within 2h of it as the ghost
+    pressure of Eq. 36 is, ``[sum p_f W + g_eff . sum rho_f (r_e - r_f) W] / sum W`` with
+    ``g_eff = g - a_body`` (0 where no fluid is near: an end above the water), and is linear in
+    between; the film pushes the body off the wall with ``-integral p n ds`` and acts at the
+    centre of pressure of that linear distribution.
+    """
+    pf = np.zeros(2)
+    xf, yf, pp, rf = x[fluid], y[fluid], p[fluid], rho[fluid]
+    for k in range(2):
+        dx, dy = ends[k, 0] - xf, ends[k, 1] - yf
+        r = np.hypot(dx, dy)
+        near = r < 2.0 * h
+        if near.any():
+            wk = w_array(r[near], h)
+            head = rf[near] * (g_eff[0] * dx[near] + g_eff[1] * dy[near])
+            pf[k] = float(np.sum(wk * (pp[near] + head)) / np.sum(wk))
+    pf = np.maximum(pf, 0.0)
+    edge = ends[1] - ends[0]
+    length = float(np.hypot(*edge))
+    outward = np.array([edge[1], -edge[0]]) / length
+    force = -0.5 * (pf[0] + pf[1]) * length * outward
+    total = pf[0] + pf[1]
+    frac = (pf[0] + 2.0 * pf[1]) / (3.0 * total) if total > 0.0 else 0.5
+    arm = ends[0] + frac * edge - centre
+    torque = float(arm[0] * force[1] - arm[1] * force[0])
+    return force, torque, pf
+
+
 class RigidCoupler:
     """Body states, their RK4 increments and the placement of their R particles.
 
@@ -142,6 +185,7 @@ class RigidCoupler:
         self.index: list[np.ndarray] = []
         self.force = np.zeros((len(self.bodies), 2))
         self.torque = np.zeros(len(self.bodies))
+        self.film_pressure = np.zeros((len(self.bodies), 2))
         self.fx = np.zeros(0)
         self.fy = np.zeros(0)
         self._state0: list[np.ndarray] = []
@@ -216,12 +260,24 @@ class RigidCoupler:
             self.fy,
             n_owned,
         )
+        fluid = np.zeros(len(pt), bool)
+        fluid[:n_owned] = pt.kind[:n_owned] == KIND_FLUID
         for b, spec in enumerate(self.bodies):
             idx = self.index[b]
             fx, fy = self.fx[idx], self.fy[idx]
-            c = spec.centroid + spec.motion.pose(self.states[b], spec).translation
+            pose = spec.motion.pose(self.states[b], spec)
+            c = spec.centroid + pose.translation
             self.force[b] = fx.sum(), fy.sum()
             self.torque[b] = float(np.sum((pt.x[idx] - c[0]) * fy - (pt.y[idx] - c[1]) * fx))
+            if spec.film_face is not None:
+                offsets = spec.polygon[list(spec.film_face)] - spec.centroid
+                ends = c + rotate_vectors(offsets, pose.angle)
+                accel, _ = spec.motion.acceleration(self.rates[b])
+                g_eff = self.gravity - np.asarray(accel, dtype=float)
+                force, torque, pf = film_load(ends, pt.x, pt.y, p, pt.rho, fluid, h, c, g_eff)
+                self.force[b] += force
+                self.torque[b] += torque
+                self.film_pressure[b] = pf
         return self.force.copy(), self.torque.copy()
 
     def begin_step(self) -> None:
@@ -287,6 +343,9 @@ class RigidCoupler:
                 "fy_n_m": float(f[1]),
                 "torque_n": float(self.torque[b]) if loads else float("nan"),
             }
+            if spec.film_face is not None:
+                pf = self.film_pressure[b] if loads else np.full(2, np.nan)
+                row["film_p0_pa"], row["film_p1_pa"] = float(pf[0]), float(pf[1])
             if isinstance(spec.motion, ConstrainedSlide):
                 row["s_m"], row["U_m_s"] = float(state[0]), float(state[1])
             out.append(row)

@@ -232,3 +232,89 @@ def test_checkpoint_resume_carries_the_body_state(tmp_path):
     np.testing.assert_allclose(
         end[["x_m", "y_m", "v_m_s"]], full[["x_m", "y_m", "v_m_s"]], atol=1e-12
     )
+
+
+def test_film_load_of_a_linear_pressure_is_its_integral_at_its_centre_of_pressure():
+    """A flat bottom face from (0, 0) to (1, 0) (counter-clockwise body above it) in fluid of
+    uniform pressure 100 Pa around its left end and 300 Pa around its right end: the film
+    pushes the body up with 0.5 (100 + 300) = 200 N/m at x = (100 + 2 300) / (3 400) = 7/12."""
+    from solver.rigid_coupling import film_load
+
+    h = 0.02
+    xs = np.concatenate([np.linspace(-0.03, 0.03, 7), 1.0 + np.linspace(-0.03, 0.03, 7)])
+    x, y = np.meshgrid(xs, np.linspace(-0.03, -0.005, 4))
+    x, y = x.ravel(), y.ravel()
+    p = np.where(x < 0.5, 100.0, 300.0)
+    ends = np.array([[0.0, 0.0], [1.0, 0.0]])
+    centre = np.array([0.5, 0.5])
+    rho, no_g = np.full(len(x), 1000.0), np.zeros(2)
+    force, torque, pf = film_load(ends, x, y, p, rho, np.ones(len(x), bool), h, centre, no_g)
+    np.testing.assert_allclose(pf, [100.0, 300.0], rtol=1e-12)
+    np.testing.assert_allclose(force, [0.0, 200.0], atol=1e-9)
+    assert torque == pytest.approx((7.0 / 12.0 - 0.5) * 200.0, rel=1e-12)
+    # an end with no fluid within 2h takes no pressure
+    force, _, pf = film_load(ends, x, y, p, rho, x > 0.5, h, centre, no_g)
+    np.testing.assert_allclose(pf, [0.0, 300.0], rtol=1e-12)
+    np.testing.assert_allclose(force, [0.0, 150.0], atol=1e-9)
+    # in still water (p = rho g depth) the extrapolation recovers the pressure at the end
+    # itself, not the mean over the fluid around it (which sits below it here)
+    g = np.array([0.0, -9.81])
+    p_still = 1000.0 * 9.81 * (1.0 - y)
+    _, _, pf = film_load(ends, x, y, p_still, rho, np.ones(len(x), bool), h, centre, g)
+    np.testing.assert_allclose(pf, [9810.0, 9810.0], rtol=1e-12)
+    force, _, pf = film_load(ends, x, y, p, rho, x > 0.5, h, centre, no_g)
+    np.testing.assert_allclose(pf, [0.0, 300.0], rtol=1e-12)
+    np.testing.assert_allclose(force, [0.0, 150.0], atol=1e-9)
+
+
+def test_the_lubricating_film_restores_archimedes_on_the_wedge_at_rest():
+    """At t = 0 the water is hydrostatic, so the fluid force on the submerged Heinrich wedge
+    should be its buoyancy rho_w g A = (0, 1226) N/m. Without the film the face lying on the
+    slope takes no pressure: measured (-1058, 57), 87 % of the buoyancy off, which is why the
+    wedge's normal load was three times Archimedes' estimate. The film must add the exact
+    hydrostatic load of that face, rho_w g (depth at A + depth at C)/2 |AC| along the slope
+    normal = (1275, 1275) N/m (measured 1.9 % low, bound 5 %). What is left (measured 17 %,
+    bound 20 %) is the Eq. 36 load of the other two faces at this resolution: the vertical face
+    takes 1058 of its 1275 N/m, its corners having a quarter of their fluid neighbours."""
+    from cases.catalogue.heinrich_wedge import HeinrichWedge
+    from solver.integrator import RK4Integrator
+
+    case = HeinrichWedge()
+    loads = {}
+    for film in (False, True):
+        params = case.resolve("smoke", sets={"lubricating_film": str(film)})
+        scene = case.build(params)
+        integ = RK4Integrator(
+            scene.particles,
+            scene.physics,
+            scene.numerics,
+            scene.bounds,
+            phases=scene.phases,
+            walls=scene.walls,
+            bodies=scene.bodies,
+        )
+        integ.evaluate(first_stage=True)
+        nl, wk = integ.neighbours, integ.work
+        num = scene.numerics
+        force, _ = integ.coupler.loads(
+            integ.particles,
+            wk.p,
+            wk.uvx,
+            wk.uvy,
+            nl.start,
+            nl.index,
+            num.h_m,
+            num.viscous_eps2_m2,
+            integ.n_owned,
+        )
+        loads[film] = force[0]
+        area = scene.bodies[0].area_m2
+        buoyancy = np.array([0.0, params["rho_water"] * params["gravity"] * area])
+    scale = buoyancy[1]
+    g, rho_w = params["gravity"], params["rho_water"]
+    a, c = np.array(params["wedge_a"]), np.array(params["wedge_c"])
+    depth = params["depth"]
+    film = rho_w * g * (2 * depth - a[1] - c[1]) / 2 * np.hypot(*(c - a)) / np.sqrt(2.0)
+    np.testing.assert_allclose(loads[True] - loads[False], [film, film], rtol=0.05)
+    assert np.hypot(*(loads[True] - buoyancy)) < 0.2 * scale, loads[True]
+    assert np.hypot(*(loads[False] - buoyancy)) > 0.5 * scale, loads[False]

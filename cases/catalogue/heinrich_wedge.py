@@ -105,6 +105,7 @@ class HeinrichWedge(Case):
             "mu_w": 0.045,
             "stop_dy": 0.49,
             "motion": "constrained",
+            "lubricating_film": False,
             "output_dt": 0.01,
             "max_density_deviation": 0.1,
             "on_wall_penetration": "warn",
@@ -148,7 +149,11 @@ class HeinrichWedge(Case):
             )
         else:
             motion = PlanarContact(tuple(self.walls(params)), params["mu_w"], 0.5 * params["dx"])
-        return RigidBodySpec("wedge", self.wedge_polygon(params), params["rho_body"], motion)
+        # the hypotenuse A-C (polygon edge 0-1) lies on the slope
+        film = (0, 1) if params["lubricating_film"] else None
+        return RigidBodySpec(
+            "wedge", self.wedge_polygon(params), params["rho_body"], motion, film_face=film
+        )
 
     def water_points(self, params: Mapping[str, Any], body: RigidBodySpec) -> np.ndarray:
         """Lattice points below the SWL, dx/2 off the walls and off the wedge's particles."""
