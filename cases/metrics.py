@@ -241,6 +241,43 @@ def observed_order(dx: ArrayLike, err: ArrayLike) -> OrderEstimate:
     return OrderEstimate(order=float(slope), pairwise=tuple(float(p) for p in pairwise))
 
 
+@dataclass(frozen=True)
+class RichardsonEstimate:
+    """Three-grid estimate of a quantity of interest that has no exact value.
+
+    ``order`` p from the successive differences, ``converged`` the Richardson extrapolation
+    q_3 + (q_3 - q_2) / (r^p - 1), ``error_band`` |converged - q_3| (the discretisation error
+    left in the finest value); ``monotone`` is False when the differences change sign, and
+    then the other fields are NaN: the values are not in the asymptotic range.
+    """
+
+    order: float
+    converged: float
+    error_band: float
+    differences: tuple[float, float]
+    monotone: bool
+
+
+def richardson(dx: ArrayLike, values: ArrayLike) -> RichardsonEstimate:
+    """Observed order and converged value from three resolutions with a constant ratio.
+
+    ``dx`` coarse to fine (dx_1 / dx_2 = dx_2 / dx_3 = r > 1), ``values`` the quantity at each.
+    """
+    h = np.asarray(dx, dtype=np.float64)
+    q = np.asarray(values, dtype=np.float64)
+    if h.shape != (3,) or q.shape != (3,) or not np.all(np.isfinite(q)):
+        raise ValueError(f"richardson needs three finite values at three dx, got {q} at {h}")
+    r = h[0] / h[1]
+    if not (r > 1.0 and math.isclose(h[1] / h[2], r, rel_tol=1e-6)):
+        raise ValueError(f"dx must shrink by a constant ratio, got {h.tolist()}")
+    d1, d2 = float(q[0] - q[1]), float(q[1] - q[2])
+    if d1 == 0.0 or d2 == 0.0 or d1 * d2 < 0.0:
+        return RichardsonEstimate(math.nan, math.nan, math.nan, (d1, d2), False)
+    p = math.log(abs(d1 / d2)) / math.log(r)
+    converged = float(q[2]) - d2 / (r**p - 1.0) if p != 0.0 else math.nan
+    return RichardsonEstimate(p, converged, abs(converged - float(q[2])), (d1, d2), True)
+
+
 def _series(
     t: ArrayLike, value: ArrayLike, ref: ArrayLike
 ) -> tuple[FloatArray, FloatArray, FloatArray]:

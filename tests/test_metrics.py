@@ -225,3 +225,18 @@ def test_error_norms_relative_undefined_for_zero_exact() -> None:
     assert math.isnan(norms.l2_rel)
     with pytest.raises(ValueError, match="non-negative"):
         error_norms([1.0], [1.0], weights=[-1.0])
+
+
+def test_richardson_recovers_order_and_limit_of_a_power_law():
+    from cases.metrics import richardson
+
+    dx = [0.04, 0.02, 0.01]
+    est = richardson(dx, [1.0 + 3.0 * h**1.5 for h in dx])
+    assert est.monotone and est.order == pytest.approx(1.5, rel=1e-10)
+    assert est.converged == pytest.approx(1.0, abs=1e-12)
+    assert est.error_band == pytest.approx(3.0 * 0.01**1.5, rel=1e-9)
+    # differences that change sign are not in the asymptotic range: no estimate
+    wandering = richardson(dx, [1.023, 0.918, 1.046])
+    assert not wandering.monotone and math.isnan(wandering.order)
+    with pytest.raises(ValueError, match="constant ratio"):
+        richardson([0.04, 0.02, 0.005], [1.0, 2.0, 3.0])
