@@ -3,6 +3,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from cases.catalogue.standing_wave import StandingWave, zero_crossing_frequency
 from cases.harness import run_case
@@ -24,3 +25,18 @@ def test_smoke_wave_frequency_and_gauge(tmp_path):
     assert m["omega_relerr"] < 0.05
     # the amplitude neither blows up nor dies within two periods (measured ratio 1.02)
     assert 0.8 < m["amplitude_ratio_last_first"] < 1.2
+
+
+def test_damped_cosine_fit_recovers_frequency_decay_and_offset_at_any_phase():
+    from cases.catalogue.standing_wave import fit_damped_cosine
+
+    t = np.linspace(0, 4, 401)
+    for phase in (0.0, -0.5 * math.pi, 2.0):
+        s = 0.007 * np.exp(-0.02 * t) * np.cos(5.34 * t + phase) + 4e-4
+        fit = fit_damped_cosine(t, s, 5.3)
+        assert fit["omega"] == pytest.approx(5.34, rel=1e-8)
+        assert fit["gamma"] == pytest.approx(0.02, rel=1e-6)
+        assert fit["offset"] == pytest.approx(4e-4, rel=1e-6)
+    # a signal starting at its zero crossing (the velocity start) is fitted as well
+    s = 0.007 * np.sin(5.34 * t)
+    assert fit_damped_cosine(t, s, 5.3)["omega"] == pytest.approx(5.34, rel=1e-8)

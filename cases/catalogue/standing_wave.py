@@ -57,11 +57,26 @@ def fit_damped_cosine(t: np.ndarray, s: np.ndarray, omega_guess: float) -> dict[
     def model(tt: np.ndarray, a: float, g: float, w: float, ph: float, c: float) -> np.ndarray:
         return a * np.exp(-g * tt) * np.cos(w * tt + ph) + c
 
-    try:
-        p, _ = curve_fit(model, t, s, p0=[s[0], 0.0, omega_guess, 0.0, 0.0], maxfev=20000)
-    except RuntimeError:
+    # the start may be at any phase of the oscillation: start from four phases, keep the best
+    best, best_cost = None, math.inf
+    half_range = 0.5 * float(np.ptp(s))
+    for phase in (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi):
+        try:
+            p, _ = curve_fit(
+                model,
+                t,
+                s,
+                p0=[half_range, 0.0, omega_guess, phase, float(np.mean(s))],
+                maxfev=20000,
+            )
+        except RuntimeError:
+            continue
+        cost = float(np.sum((model(t, *p) - s) ** 2))
+        if cost < best_cost:
+            best, best_cost = p, cost
+    if best is None:
         return nan
-    a, g, w, _, c = (float(v) for v in p)
+    a, g, w, _, c = (float(v) for v in best)
     if a < 0.0:
         a = -a
     return {"omega": abs(w), "gamma": g, "amplitude": a, "offset": c}
@@ -123,9 +138,17 @@ class StandingWave(Case):
             "density_diffusion": "incremental",
             "gravity": 9.81,
             "output_dt": 0.01,
+            # "displaced": at the largest displacement, the lattice stretched column by column;
+            # "velocity": flat surface on the unstretched lattice, moving with the linear
+            # wave's velocity field (a quarter period later)
+            "initial_state": "displaced",
         }
 
     def check(self, params: Mapping[str, Any]) -> None:
+        if params["initial_state"] not in ("displaced", "velocity"):
+            raise CaseError(
+                f"initial_state must be 'displaced' or 'velocity', got {params['initial_state']!r}"
+            )
         if params["depth"] / params["dx"] < 10:
             raise CaseError(
                 f"dx = {params['dx']} m is too coarse for depth {params['depth']} m "
@@ -146,15 +169,15 @@ class StandingWave(Case):
         # Still-water lattice stretched column by column to the displaced surface: a surface
         # displacement below dx cannot be drawn by whole rows, a stretch can.
         pts = lattice_points(np.array([[0, 0], [L, 0], [L, d], [0, d]]), dx, walls)
-        stretch = 1.0 + a * np.cos(k * pts[:, 0]) / d
+        displaced = params["initial_state"] == "displaced"
+        stretch = 1.0 + (a * np.cos(k * pts[:, 0]) / d if displaced else 0.0)
         pts[:, 1] *= stretch
         yp = pts[:, 1] - d
-        # linear standing wave at its largest displacement: zero velocity, this pressure
-        p = (
-            params["rho0"]
-            * g
-            * (a * np.cos(k * pts[:, 0]) * np.cosh(k * (yp + d)) / np.cosh(k * d) - yp)
-        )
+        # linear standing wave at its largest displacement: zero velocity, this pressure; or a
+        # quarter period later: flat surface, hydrostatic pressure, u = grad phi with
+        # phi = (a g / omega) cos(kx) cosh(ky) / cosh(kd), so that eta = a sin(omega t) cos(kx)
+        wave = a * np.cos(k * pts[:, 0]) * np.cosh(k * (yp + d)) / np.cosh(k * d)
+        p = params["rho0"] * g * ((wave if displaced else 0.0) - yp)
         rho = params["rho0"] + p / params["c0"] ** 2
         pt = make_particles(
             pts,
@@ -170,6 +193,12 @@ class StandingWave(Case):
         fluid = slice(0, len(pts))
         pt.mass[fluid] *= stretch
         pt.vol[fluid] *= stretch
+        if not displaced:
+            omega = float(standing_wave_frequency(k, d, g))
+            amp = a * g * k / (omega * np.cosh(k * d))
+            x, y = pts[:, 0], pts[:, 1]
+            pt.u[fluid] = -amp * np.sin(k * x) * np.cosh(k * y)
+            pt.v[fluid] = amp * np.cos(k * x) * np.sinh(k * y)
         physics = Physics(density_diffusion=params["density_diffusion"], gravity_m_s2=(0.0, -g))
         numerics = numerics_from(params)
         m = 6 * dx
