@@ -62,6 +62,11 @@ class RigidBodySpec:
     # face takes the fluid pressure interpolated linearly between its two ends
     # (:func:`solver.rigid_coupling.film_load`). None: no film.
     film_face: tuple[int, int] | None = None
+    # Origin (x0, y0) of the lattice the R particles are laid on; (0, 0) is the fluid's global
+    # lattice. A body whose axis-parallel faces are not on that lattice has its effective faces
+    # moved by up to dx/2 from one dx to the next; an origin aligned with them (with
+    # :func:`solver.geometry.aligned_origin`) puts the outer R rows dx/2 inside each.
+    lattice_origin: tuple[float, float] = (0.0, 0.0)
 
     def __post_init__(self) -> None:
         poly = np.asarray(self.polygon, dtype=float)
@@ -139,13 +144,14 @@ def _face_distances(points: np.ndarray, poly: np.ndarray) -> np.ndarray:
 def body_particles(spec: RigidBodySpec, dx: float) -> tuple[np.ndarray, np.ndarray]:
     """R particles of a body (SPEC §3): lattice points strictly inside and their face normals.
 
-    Points ``((i + 1/2) dx, (j + 1/2) dx)`` inside the polygon; points lying on a face (to 1e-9
+    Points ``origin + ((i + 1/2) dx, (j + 1/2) dx)`` inside the polygon (``spec.lattice_origin``);
+    points lying on a face (to 1e-9
     dx) are left out, as they sit on the surface the fluid or a wall touches. Each point gets
     the outward unit normal of its nearest face (first face on a tie), for the viscous velocity.
     For the Heinrich wedge at dx = 0.01 m this gives 1225 points (the 50 lattice points on the
     hypotenuse are excluded).
     """
-    pts = lattice_points(spec.polygon, dx)
+    pts = lattice_points(spec.polygon, dx, origin=spec.lattice_origin)
     dist = _face_distances(pts, spec.polygon)
     keep = dist.min(axis=1) > 1e-9 * dx
     pts, dist = pts[keep], dist[keep]

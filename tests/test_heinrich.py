@@ -127,3 +127,20 @@ def test_a_displacement_record_dropped_into_reference_data_is_compared(
     # same run, same interpolation: the RMSE is the offset to round-off
     assert compared.metrics["dy_rmse_m"] == pytest.approx(offset, rel=1e-9)
     assert "fixture.csv" in compared.reference["data"]
+
+
+@pytest.mark.parametrize("dx", [0.04, 0.02])
+def test_face_aligned_lattices_put_the_vertical_face_where_it_is(dx):
+    """On the global lattice the wedge's vertical face x = 0.51 m falls between the outer R
+    column and the first water column at 0.52 m (dx 0.04) and 0.50 m (dx 0.02): the wedge is
+    1 cm wider or narrower than it is. With face_aligned both sit dx/2 from the face."""
+    for aligned, expect in ((False, {0.04: 0.52, 0.02: 0.50}[dx]), (True, 0.51)):
+        params = CASE.resolve("smoke", dx=dx, sets={"face_aligned": str(aligned)})
+        pt = CASE.build(params).particles
+        band = (pt.y > 0.6) & (pt.y < 0.9)
+        outer = pt.x[(pt.body >= 0) & band].max()
+        first = pt.x[(pt.kind == 0) & band & (pt.x > 0.45)].min()
+        assert 0.5 * (outer + first) == pytest.approx(expect, abs=1e-9)
+        if aligned:
+            assert outer == pytest.approx(0.51 - dx / 2, abs=1e-9)
+            assert first == pytest.approx(0.51 + dx / 2, abs=1e-9)

@@ -25,7 +25,7 @@ from cases.metrics import rmse, run_health_metrics
 from cases.probes import Snapshots, WaveGauges
 from cases.references import ReferenceDataError, load_reference_csv, reference_root
 from solver.config import Phase, Physics
-from solver.geometry import Wall, build_ghosts, lattice_points
+from solver.geometry import Wall, aligned_origin, build_ghosts, lattice_points
 from solver.rigid import ConstrainedSlide, PlanarContact, RigidBodySpec
 from solver.rigid_coupling import make_particles_with_bodies, uncovered
 from solver.simulation import Observer, RunSummary, Scene
@@ -106,6 +106,10 @@ class HeinrichWedge(Case):
             "stop_dy": 0.49,
             "motion": "constrained",
             "lubricating_film": False,
+            # lay the wedge's particles and the water columns on lattices aligned with its
+            # vertical face x = x_C and top face y = y_B (outer rows dx/2 from each face)
+            # instead of the global lattice, on which those faces move by up to dx/2 with dx
+            "face_aligned": False,
             "output_dt": 0.01,
             "max_density_deviation": 0.1,
             "on_wall_penetration": "warn",
@@ -151,8 +155,20 @@ class HeinrichWedge(Case):
             motion = PlanarContact(tuple(self.walls(params)), params["mu_w"], 0.5 * params["dx"])
         # the hypotenuse A-C (polygon edge 0-1) lies on the slope
         film = (0, 1) if params["lubricating_film"] else None
+        origin = (0.0, 0.0)
+        if params["face_aligned"]:
+            dx = params["dx"]
+            origin = (
+                aligned_origin(params["wedge_c"][0], dx),
+                aligned_origin(params["wedge_b"][1], dx),
+            )
         return RigidBodySpec(
-            "wedge", self.wedge_polygon(params), params["rho_body"], motion, film_face=film
+            "wedge",
+            self.wedge_polygon(params),
+            params["rho_body"],
+            motion,
+            film_face=film,
+            lattice_origin=origin,
         )
 
     def water_points(self, params: Mapping[str, Any], body: RigidBodySpec) -> np.ndarray:
@@ -160,7 +176,8 @@ class HeinrichWedge(Case):
         d, dx = params["depth"], params["dx"]
         x_lo = -dx
         box = np.array([[x_lo, 0.0], [params["x_end"], 0.0], [params["x_end"], d], [x_lo, d]])
-        pts = lattice_points(box, dx, self.walls(params))
+        origin = (aligned_origin(params["wedge_c"][0], dx) if params["face_aligned"] else 0.0, 0.0)
+        pts = lattice_points(box, dx, self.walls(params), origin=origin)
         pts = pts[pts[:, 1] < d]
         return pts[uncovered(pts, [body], dx)]
 
