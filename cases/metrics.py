@@ -248,7 +248,8 @@ class RichardsonEstimate:
     ``order`` p from the successive differences, ``converged`` the Richardson extrapolation
     q_3 + (q_3 - q_2) / (r^p - 1), ``error_band`` |converged - q_3| (the discretisation error
     left in the finest value); ``monotone`` is False when the differences change sign, and
-    then the other fields are NaN: the values are not in the asymptotic range.
+    then the other fields are NaN: the values are not in the asymptotic range. Differences that
+    grow (order <= 0) give the order but no converged value or band.
     """
 
     order: float
@@ -274,7 +275,9 @@ def richardson(dx: ArrayLike, values: ArrayLike) -> RichardsonEstimate:
     if d1 == 0.0 or d2 == 0.0 or d1 * d2 < 0.0:
         return RichardsonEstimate(math.nan, math.nan, math.nan, (d1, d2), False)
     p = math.log(abs(d1 / d2)) / math.log(r)
-    converged = float(q[2]) - d2 / (r**p - 1.0) if p != 0.0 else math.nan
+    if p <= 0.0:
+        return RichardsonEstimate(p, math.nan, math.nan, (d1, d2), True)
+    converged = float(q[2]) - d2 / (r**p - 1.0)
     return RichardsonEstimate(p, converged, abs(converged - float(q[2])), (d1, d2), True)
 
 

@@ -238,5 +238,8 @@ def test_richardson_recovers_order_and_limit_of_a_power_law():
     # differences that change sign are not in the asymptotic range: no estimate
     wandering = richardson(dx, [1.023, 0.918, 1.046])
     assert not wandering.monotone and math.isnan(wandering.order)
+    # growing differences of one sign: an order below zero and no converged value
+    growing = richardson(dx, [0.959, 0.979, 1.046])
+    assert growing.monotone and growing.order < 0 and math.isnan(growing.converged)
     with pytest.raises(ValueError, match="constant ratio"):
         richardson([0.04, 0.02, 0.005], [1.0, 2.0, 3.0])
