@@ -7,6 +7,7 @@ no water phase. Values with units carry them in their names or docstrings.
 from __future__ import annotations
 
 import math
+from collections.abc import Collection
 from dataclasses import dataclass
 
 DIFFUSION_FORMS: dict[str, int] = {
@@ -47,6 +48,12 @@ class ConfigError(ValueError):
     """A physical or numerical setting is invalid; the message names it."""
 
 
+def check_choice(name: str, value: object, choices: Collection[str]) -> None:
+    """ConfigError naming ``name``, the bad value and the choices (sorted) unless it is one."""
+    if value not in choices:
+        raise ConfigError(f"{name}={value!r} is unknown; expected one of {sorted(choices)}")
+
+
 @dataclass(frozen=True)
 class Granular:
     """Constants of a granular (mu(I)) phase (SPEC §1.8, §1.12; glass beads by default).
@@ -80,11 +87,7 @@ class Granular:
                 f"granular eta_min must lie in (0, eta_max], got {self.eta_min_pa_s}, "
                 f"{self.eta_max_pa_s}"
             )
-        if self.regime not in GRANULAR_REGIMES:
-            raise ConfigError(
-                f"granular regime={self.regime!r} is unknown; expected one of "
-                f"{sorted(GRANULAR_REGIMES)}"
-            )
+        check_choice("granular regime", self.regime, GRANULAR_REGIMES)
 
     @property
     def regime_code(self) -> int:
@@ -140,31 +143,16 @@ class Physics:
     still_water_level_m: float | None = None
 
     def __post_init__(self) -> None:
-        if self.pore_pressure not in PORE_PRESSURE_OPTIONS:
-            raise ConfigError(
-                f"pore_pressure={self.pore_pressure!r} is unknown; expected one of "
-                f"{sorted(PORE_PRESSURE_OPTIONS)}"
-            )
-        if self.shifting not in SHIFTING_MODES:
-            raise ConfigError(
-                f"shifting={self.shifting!r} is unknown; expected one of {SHIFTING_MODES}"
-            )
+        check_choice("pore_pressure", self.pore_pressure, PORE_PRESSURE_OPTIONS)
+        check_choice("shifting", self.shifting, SHIFTING_MODES)
         if self.friction_mu_w is not None and not self.friction_mu_w >= 0.0:
             raise ConfigError(f"friction_mu_w must be >= 0 or None, got {self.friction_mu_w}")
         if not 0.0 <= self.friction_d <= 1.0:
             raise ConfigError(f"friction_d must lie in [0, 1], got {self.friction_d}")
         if not self.les_cs >= 0.0:
             raise ConfigError(f"les_cs must be >= 0, got {self.les_cs}")
-        if self.density_diffusion not in DIFFUSION_FORMS:
-            raise ConfigError(
-                f"density_diffusion={self.density_diffusion!r} is unknown; "
-                f"expected one of {sorted(DIFFUSION_FORMS)}"
-            )
-        if self.viscous_wall not in VISCOUS_WALLS:
-            raise ConfigError(
-                f"viscous_wall={self.viscous_wall!r} is unknown; expected one of "
-                f"{sorted(VISCOUS_WALLS)}"
-            )
+        check_choice("density_diffusion", self.density_diffusion, DIFFUSION_FORMS)
+        check_choice("viscous_wall", self.viscous_wall, VISCOUS_WALLS)
         if not all(math.isfinite(c) for c in self.gravity_m_s2):
             raise ConfigError(f"gravity must be finite, got {self.gravity_m_s2}")
 
@@ -230,21 +218,9 @@ class Numerics:
     velocity_divergence: str = "plain"
 
     def __post_init__(self) -> None:
-        if self.pressure_gradient not in PRESSURE_GRADIENTS:
-            raise ConfigError(
-                f"pressure_gradient={self.pressure_gradient!r} is unknown; expected one of "
-                f"{PRESSURE_GRADIENTS}"
-            )
-        if self.velocity_divergence not in VELOCITY_DIVERGENCES:
-            raise ConfigError(
-                f"velocity_divergence={self.velocity_divergence!r} is unknown; expected one of "
-                f"{VELOCITY_DIVERGENCES}"
-            )
-        if self.viscous_integrator not in VISCOUS_INTEGRATORS:
-            raise ConfigError(
-                f"viscous_integrator={self.viscous_integrator!r} is unknown; expected one of "
-                f"{VISCOUS_INTEGRATORS}"
-            )
+        check_choice("pressure_gradient", self.pressure_gradient, PRESSURE_GRADIENTS)
+        check_choice("velocity_divergence", self.velocity_divergence, VELOCITY_DIVERGENCES)
+        check_choice("viscous_integrator", self.viscous_integrator, VISCOUS_INTEGRATORS)
         positive = {
             "dx_m": self.dx_m,
             "c0_m_s": self.c0_m_s,

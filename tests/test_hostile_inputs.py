@@ -52,6 +52,12 @@ def run_cli(argv: list[str], capsys) -> tuple[int, str, str]:
     return rc, out, err
 
 
+def run_case_file(path, tmp_path, capsys):
+    """``landslide-vv run --case-file PATH`` into folders below ``tmp_path``."""
+    argv = ["run", "--case-file", str(path), "--out", str(tmp_path / "o")]
+    return run_cli([*argv, "--history", str(tmp_path / "h")], capsys)
+
+
 def assert_clean_error(rc: int, out: str, err: str, fragment: str, code: int = 2) -> None:
     assert rc == code, (rc, out, err)
     assert "Traceback" not in out + err, err
@@ -188,18 +194,7 @@ def test_a_malformed_case_file_exits_2_naming_the_problem(edit, fragment, tmp_pa
         new = "polygon = " + json.dumps(pts.round(6).tolist())
     path = case_file(folder, old, new)
     _extra_files(folder, new)
-    rc, out, err = run_cli(
-        [
-            "run",
-            "--case-file",
-            str(path),
-            "--out",
-            str(tmp_path / "o"),
-            "--history",
-            str(tmp_path / "h"),
-        ],
-        capsys,
-    )
+    rc, out, err = run_case_file(path, tmp_path, capsys)
     assert_clean_error(rc, out, err, fragment)
     assert str(path) in err or "--case-file" in err
     assert "root:x" not in err and "/bin/bash" not in err  # nothing of the file echoed
@@ -656,18 +651,7 @@ def test_a_body_inside_the_bed_is_refused(tmp_path, capsys):
     # issue row: a rigid body polygon placed 0.2 m inside the bed (exit 0, status ok)
     sunk = "polygon = [[0.4, 2.5], [0.72, 2.26], [0.84, 2.42], [0.52, 2.66]]"
     path = case_file(tmp_path / "c", BLOCK, sunk)
-    rc, out, err = run_cli(
-        [
-            "run",
-            "--case-file",
-            str(path),
-            "--out",
-            str(tmp_path / "o"),
-            "--history",
-            str(tmp_path / "h"),
-        ],
-        capsys,
-    )
+    rc, out, err = run_case_file(path, tmp_path, capsys)
     assert_clean_error(
         rc,
         out,
