@@ -55,6 +55,56 @@ class CaseOutput:
     notes: list[str] = field(default_factory=list)
 
 
+@dataclass(frozen=True)
+class ConvergenceStudy:
+    """What ``converge`` (and ``validate``) refine: the resolutions per tier, the metrics whose
+    observed order is fitted, and each metric's expected band ``(min, max, derivation)``; the
+    gate fails a study whose order leaves its band."""
+
+    dx: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
+    metrics: tuple[str, ...] = ()
+    expected_order: Mapping[str, tuple[float, float, str]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class StabilityStudy:
+    """What ``stability`` sweeps: the accuracy metric that splits stable points into accurate
+    and inaccurate ``(metric, bound, what it measures)``, the settings every point starts from,
+    and the named grids (a key with one value is a setting of that grid, not an axis)."""
+
+    accuracy: tuple[str, float, str] | None = None
+    base_sets: Mapping[str, str] = field(default_factory=dict)
+    grids: Mapping[str, Mapping[str, Sequence[str]]] = field(default_factory=dict)
+
+
+# The accuracy bound of a case without data: the weakly compressible model's own validity,
+# |rho/rho0 - 1| <= 3 % (SPEC §1.4 sizes c0 for about 1 %).
+WCSPH_VALIDITY = ("max_density_deviation", 0.03, "largest |rho/rho0 - 1| (WCSPH validity)")
+
+
+@dataclass(frozen=True)
+class TradeStudy:
+    """The default ``trade`` study: a grid of options at each dx, scored against the
+    ``reference`` point's run, with ``sets`` applied to every point."""
+
+    grid: Mapping[str, Sequence[str]]
+    dx: tuple[float, ...]
+    tier: str = "standard"
+    reference: Mapping[str, str] | None = None
+    sets: Mapping[str, str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class CaseSpec:
+    """Everything a case declares besides its scene: its studies and the errors a trade study
+    records against cost. One place per case (its folder), typed here."""
+
+    convergence: ConvergenceStudy = ConvergenceStudy()
+    stability: StabilityStudy = StabilityStudy()
+    trade: TradeStudy | None = None
+    trade_metrics: tuple[str, ...] = ()
+
+
 class Case(ABC):
     """A catalogue entry. Subclasses set the class attributes and implement the hooks."""
 
@@ -64,6 +114,7 @@ class Case(ABC):
     tiers: Mapping[str, Tier]
     variants: Mapping[str, Mapping[str, Any]] = {}
     validation_matrix: tuple[Mapping[str, Any], ...] = ({},)
+    spec: CaseSpec = CaseSpec()
 
     def matrix(self, tier: str) -> tuple[Mapping[str, Any], ...]:
         """The runs ``validate`` makes at this tier: the validation matrix (and, where a case

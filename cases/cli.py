@@ -50,7 +50,6 @@ from cases.limits import (
 from cases.registry import CATALOGUE, get_case
 from cases.show import draw_setup
 from cases.stability import (
-    DEFAULT_GRIDS,
     add_stability_parser,
     cmd_stability,
     sweep_grids,
@@ -274,7 +273,7 @@ def cmd_validate(args: argparse.Namespace) -> int:
             out = runs / case.name / args.tier / variant_tag(case, params, args.tier)
             tasks.append((name, sets, None, out))
         # the resolutions of the case's convergence study, where `converge` will look for them
-        for dx in getattr(case, "convergence_dx", {}).get(args.tier, ()):
+        for dx in case.spec.convergence.dx.get(args.tier, ()):
             tasks.append(
                 (name, {}, dx, runs / name / f"converge-{args.tier}" / "default" / f"dx={dx:g}")
             )
@@ -340,17 +339,18 @@ def cmd_validate(args: argparse.Namespace) -> int:
     bar.close()
     for name in names:
         case = _load(name, files.get(name))
-        dxs = getattr(case, "convergence_dx", {}).get(args.tier)
+        dxs = case.spec.convergence.dx.get(args.tier)
         if dxs:
             study = converge(case, dxs, tier=args.tier, runs_dir=runs, progress=False)
             print(format_study(study), flush=True)
     if not args.no_stability:
         # the default stability maps (issue: each case's grid at the smoke tier, in minutes)
         for name in names:
-            if name in DEFAULT_GRIDS:
+            grids = get_case(name).spec.stability.grids
+            if grids:
                 points = sweep_grids(
                     get_case(name),
-                    DEFAULT_GRIDS[name],
+                    grids,
                     tier="smoke",
                     runs_dir=runs,
                     force=args.force,

@@ -6,9 +6,9 @@ on log error against log dx, and pairwise orders), and records error, order, wal
 particle count and steps in ``converge.json`` beside the runs.
 
 Every convergence metric of a case declares its expected band of observed orders
-(``Case.expected_order``: min, max and the derivation). A study passes a metric when the fitted
-order lies in the band and the finest-pair order is no more than ``FINEST_PAIR_SLACK`` below
-its minimum; ``landslide-vv check`` fails on a study that does not
+(``spec.convergence.expected_order`` of the case: min, max and the derivation). A study
+passes a metric when the fitted order lies in the band and the finest-pair order is no more
+than ``FINEST_PAIR_SLACK`` below its minimum; ``landslide-vv check`` fails on a study that does not
 (:func:`cases.gate.convergence_rows`).
 """
 
@@ -62,7 +62,7 @@ def converge(
     if len(dxs) < 2:
         raise CaseError("a convergence study needs at least two resolutions (--dx D1 D2 ...)")
     dxs = sorted({float(d) for d in dxs}, reverse=True)
-    metrics = tuple(getattr(case, "convergence_metrics", ()))
+    metrics = case.spec.convergence.metrics
     if not metrics:
         raise CaseError(f"case {case.name!r} declares no convergence metrics")
     base = case.resolve(tier, variant=variant, sets=sets)
@@ -96,7 +96,7 @@ def converge(
                 "pairwise": [],
                 "note": "fewer than two finite positive errors",
             }
-    expected = getattr(case, "expected_order", {})
+    expected = case.spec.convergence.expected_order
     for name, (lo, hi, why) in expected.items():
         if name in orders:
             orders[name]["expected"] = {"min": lo, "max": hi, "why": why}

@@ -531,7 +531,7 @@ class MetricSpec:
 
 
 @dataclass(frozen=True)
-class CaseSpec:
+class CaseDefinition:
     """Everything a case file declares, checked; parameters are the flat, overridable part."""
 
     source: Path
@@ -565,8 +565,8 @@ class CaseSpec:
 class DeclarativeCase(Case):
     """A case read from a TOML file (see the module docstring for the schema)."""
 
-    def __init__(self, spec: CaseSpec) -> None:
-        self.spec = spec
+    def __init__(self, spec: CaseDefinition) -> None:
+        self.definition = spec
         self.name = spec.name
         self.kind = spec.kind
         self.title = spec.title
@@ -575,22 +575,22 @@ class DeclarativeCase(Case):
         self.validation_matrix = spec.validation_matrix
 
     def default_parameters(self) -> dict[str, Any]:
-        return dict(self.spec.defaults)
+        return dict(self.definition.defaults)
 
     # Checks --------------------------------------------------------------------------------
     def _fail(self, message: str) -> CaseError:
-        return CaseError(f"{self.spec.source}: {message}")
+        return CaseError(f"{self.definition.source}: {message}")
 
     def _hydrostatic_metrics(self) -> bool:
-        return any(m.reference == HYDROSTATIC for m in self.spec.metrics)
+        return any(m.reference == HYDROSTATIC for m in self.definition.metrics)
 
     def _uses_tank(self, params: Mapping[str, Any]) -> bool:
         return self._hydrostatic_metrics() or any(
-            params[f"initial_state_{r.name}"] == HYDROSTATIC for r in self.spec.regions
+            params[f"initial_state_{r.name}"] == HYDROSTATIC for r in self.definition.regions
         )
 
     def check(self, params: Mapping[str, Any]) -> None:
-        spec = self.spec
+        spec = self.definition
         if params["input_files_sha256"] != spec.defaults["input_files_sha256"]:
             raise self._fail("input_files_sha256 is set by the loader and cannot be overridden")
         for key, allowed in spec.choices.items():
@@ -625,7 +625,7 @@ class DeclarativeCase(Case):
             self._check_tank()
 
     def _check_tank(self) -> None:
-        spec = self.spec
+        spec = self.definition
         if not spec.regions or spec.bodies:
             # the exact state is that of fluid layers filling the tank: no body displaces them
             raise self._fail(
@@ -655,7 +655,7 @@ class DeclarativeCase(Case):
         return params["gravity"] * math.sin(a), -params["gravity"] * math.cos(a)
 
     def _physics(self, params: Mapping[str, Any]) -> Physics:
-        water = self.spec.water_phase
+        water = self.definition.water_phase
         return Physics(
             density_diffusion=params["density_diffusion"],
             viscous_wall=params["viscous_wall"],
@@ -677,11 +677,11 @@ class DeclarativeCase(Case):
 
     def _phases(self, params: Mapping[str, Any]) -> list[Phase]:
         """The solver's phases: the Newtonian and granular ones, in file order."""
-        return [self._phase(name, params) for name in self.spec.phases]
+        return [self._phase(name, params) for name in self.definition.phases]
 
     def _phase(self, name: str, params: Mapping[str, Any]) -> Phase:
         rho0 = params[f"rho0_{name}"]
-        if self.spec.models[name] == NEWTONIAN:
+        if self.definition.models[name] == NEWTONIAN:
             return Phase(name, rho0, params[f"eta_{name}"])
         values = {f: params[f"{key}_{name}"] for key, (f, _, _) in GRANULAR_KEYS.items()}
         try:
@@ -695,12 +695,12 @@ class DeclarativeCase(Case):
         """One rigid body per region of a rigid phase, with that phase's motion model."""
         g = np.array(self._gravity(params))
         out = []
-        for body in self.spec.bodies:
+        for body in self.definition.bodies:
             p = body.phase
             where = f"regions.{body.name} (phase {p})"
             try:
                 if params[f"motion_{p}"] == SLIDE:
-                    direction = self.spec.rigid[p].direction
+                    direction = self.definition.rigid[p].direction
                     if direction is None:
                         raise ConfigError(
                             f"motion_{p} = 'slide' needs phases.{p}.direction, the downslope "
@@ -715,7 +715,7 @@ class DeclarativeCase(Case):
                     )
                 else:
                     motion = PlanarContact(
-                        tuple(self.spec.walls.values()),
+                        tuple(self.definition.walls.values()),
                         params[f"mu_{p}"],
                         CONTACT_SPACING_DX * params["dx"],
                     )
@@ -739,7 +739,7 @@ class DeclarativeCase(Case):
         """Lattice points of every non-rigid region and the region index of each."""
         pts, owner = [np.zeros((0, 2))], [np.zeros(0, dtype=int)]
         taken: dict[tuple[int, int], str] = {}
-        for k, region in enumerate(self.spec.regions):
+        for k, region in enumerate(self.definition.regions):
             p = lattice_points(region.polygon, dx, walls)
             if len(p) == 0:
                 raise self._fail(
@@ -766,26 +766,26 @@ class DeclarativeCase(Case):
         """Phases bottom first, by the area-weighted height of their regions along -g."""
         g = np.array(self._gravity(params))
         up = -g / np.linalg.norm(g)
-        weight = np.zeros(len(self.spec.phases))
-        moment = np.zeros(len(self.spec.phases))
-        for region in self.spec.regions:
+        weight = np.zeros(len(self.definition.phases))
+        moment = np.zeros(len(self.definition.phases))
+        for region in self.definition.regions:
             area, centroid = _area_centroid(region.polygon)
             weight[region.phase] += abs(area)
             moment[region.phase] += abs(area) * float(centroid @ up)
-        return sorted(range(len(self.spec.phases)), key=lambda k: moment[k] / weight[k])
+        return sorted(range(len(self.definition.phases)), key=lambda k: moment[k] / weight[k])
 
     def tank_state(
         self, params: Mapping[str, Any], masses: np.ndarray, compressible: bool = True
     ) -> TankHydrostatics:
         """Exact hydrostatic state of ``masses`` (kg/m per phase index) in ``domain.tank``."""
         layers = [
-            Layer(params[f"rho0_{self.spec.phases[k]}"], float(masses[k]))
+            Layer(params[f"rho0_{self.definition.phases[k]}"], float(masses[k]))
             for k in self._stack_order(params)
             if masses[k] > 0.0
         ]
         try:
             return TankHydrostatics(
-                self.spec.tank,
+                self.definition.tank,
                 layers,
                 self._gravity(params),
                 params["c0"] if compressible else math.inf,
@@ -793,7 +793,8 @@ class DeclarativeCase(Case):
             )
         except ValueError as err:  # brentq: no level of the tank holds the mass
             raise self._fail(
-                f"no hydrostatic level in {self.spec.tank_key} holds the fluid's mass ({err}); "
+                f"no hydrostatic level in {self.definition.tank_key} holds the fluid's mass "
+                f"({err}); "
                 "the fluid must fit below the tank's top"
             ) from err
 
@@ -806,7 +807,7 @@ class DeclarativeCase(Case):
         exact: TankHydrostatics | None,
     ) -> np.ndarray:
         """Starting pore-water density of each particle (SPEC §1.9b; 0 but in wet grains)."""
-        spec = self.spec
+        spec = self.definition
         rho_w0 = params[f"rho0_{spec.phases[spec.water_phase]}"]
         regime = [params.get(f"regime_{p}") for p in spec.phases]
         wet = np.array([r in WET_REGIMES for r in regime], dtype=bool)[phase]
@@ -820,7 +821,7 @@ class DeclarativeCase(Case):
         return rho_w
 
     def build(self, params: Mapping[str, Any]) -> Scene:
-        spec, dx = self.spec, params["dx"]
+        spec, dx = self.definition, params["dx"]
         walls = list(spec.walls.values())
         ghosts = build_ghosts(walls, dx)
         bodies = self._bodies(params)
@@ -868,7 +869,7 @@ class DeclarativeCase(Case):
         pt = scene.particles
         fluid = pt.kind == KIND_FLUID
         masses = np.bincount(
-            pt.phase[fluid], weights=pt.mass[fluid], minlength=len(self.spec.phases)
+            pt.phase[fluid], weights=pt.mass[fluid], minlength=len(self.definition.phases)
         )
         return self.tank_state(params, masses)
 
@@ -878,7 +879,7 @@ class DeclarativeCase(Case):
         return np.linspace(0.0, n * params["output_dt"], n + 1)
 
     def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
-        spec = self.spec
+        spec = self.definition
         times = self._sample_times(params)
         found: list[Observer] = []
         if spec.probes:
@@ -907,7 +908,7 @@ class DeclarativeCase(Case):
         observers: list[Observer],
         summary: RunSummary,
     ) -> CaseOutput:
-        spec = self.spec
+        spec = self.definition
         tables: dict[str, pd.DataFrame] = {}
         series: dict[str, tuple[np.ndarray, np.ndarray, np.ndarray | None]] = {}
         snaps: Snapshots | None = None
@@ -1007,8 +1008,8 @@ class DeclarativeCase(Case):
         self, params: Mapping[str, Any], scene: Scene, summary: RunSummary
     ) -> tuple[pd.DataFrame, pd.DataFrame]:
         """Every step of every body (with its name), and the body series at the sample times."""
-        names = [b.name for b in self.spec.bodies]
-        columns = ["t_s", *(s.column for s in self.spec.body_series.values())]
+        names = [b.name for b in self.definition.bodies]
+        columns = ["t_s", *(s.column for s in self.definition.body_series.values())]
         history = pd.DataFrame(summary.bodies)
         if history.empty:
             return history, pd.DataFrame(columns=columns, dtype=float)
@@ -1016,7 +1017,7 @@ class DeclarativeCase(Case):
         on_grid = _on_grid(history["t"].to_numpy(), self._sample_times(params))
         # every body has a row at every step, so all series share the first body's times
         frame = {"t_s": history["t"][on_grid & (history["body"] == 0)].to_numpy()}
-        for body_series in self.spec.body_series.values():
+        for body_series in self.definition.body_series.values():
             b = names.index(body_series.body)
             rows = history[on_grid & (history["body"] == b)]
             values = BODY_QUANTITIES[body_series.quantity][1]
@@ -1034,7 +1035,7 @@ class DeclarativeCase(Case):
     ) -> float:
         """One metric, or NaN with a note when the run does not provide what it needs."""
         if metric.reference != HYDROSTATIC:
-            curve = self.spec.references[metric.reference]
+            curve = self.definition.references[metric.reference]
             if len(t) < 2 or curve.x[0] < t[0] - TIME_TOL_S or curve.x[-1] > t[-1] + TIME_TOL_S:
                 reached = float(t[-1]) if len(t) else 0.0
                 notes.append(
@@ -1594,7 +1595,7 @@ def _read_overrides(
     return variants, matrix
 
 
-def _read_spec(source: Path) -> CaseSpec:
+def _read_spec(source: Path) -> CaseDefinition:
     try:
         blob = source.read_bytes()
     except OSError as err:
@@ -1646,7 +1647,7 @@ def _read_spec(source: Path) -> CaseSpec:
     params.add("input_files_sha256", "(the loader)", digest.hexdigest()[:16])
     variants, matrix = _read_overrides(top, params.defaults)
     top.close()
-    return CaseSpec(
+    return CaseDefinition(
         source=source,
         name=name,
         kind=kind,
@@ -1708,7 +1709,7 @@ def discover(directory: str | Path) -> list[DeclarativeCase]:
         case = load_case_file(path)
         if case.name in cases:
             raise CaseFileError(
-                f"{path}: name {case.name!r} is already used by {cases[case.name].spec.source}"
+                f"{path}: name {case.name!r} is already used by {cases[case.name].definition.source}"
             )
         cases[case.name] = case
     return list(cases.values())

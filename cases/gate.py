@@ -677,7 +677,7 @@ def convergence_rows(runs_dir: Path | None, tier: str | None) -> list[GateRow]:
         if tier is not None and study.get("tier") != tier:
             continue
         case = CATALOGUE.get(study.get("case"))
-        expected = getattr(case, "expected_order", {}) if case is not None else {}
+        expected = case.spec.convergence.expected_order if case is not None else {}
         for name, (lo, hi, _why) in expected.items():
             o = study.get("orders", {}).get(name)
             if o is None:

@@ -96,7 +96,7 @@ def reference_data_digest(root: Path | None = None) -> str:
 
 def case_file_digest(case: Any) -> str | None:
     """For a TOML-declared case: its file and every reference CSV it reads; else None."""
-    spec = getattr(case, "spec", None)
+    spec = getattr(case, "definition", None)
     source = getattr(spec, "source", None)
     if source is None:
         return None

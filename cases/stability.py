@@ -8,7 +8,7 @@ through :func:`cases.harness.run_case` (cached by input hash, written atomically
   ``max_density_deviation``, speed beyond ``max_mach c0``, particles through a wall), or
   the run finished with a warning after particles passed through a wall;
 * ``stable-inaccurate``: the run finished but the case's accuracy metric exceeds its bound
-  (:data:`ACCURACY`);
+  (``spec.stability.accuracy`` of the case);
 * ``stable-accurate``: otherwise.
 
 Each point keeps the time, quantity and likely cause of its first failure and its cost (wall
@@ -36,7 +36,7 @@ import pandas as pd
 from cases.case import Case, CaseError
 from cases.harness import DEFAULT_RUNS, _write_csv_atomic, run_case, variant_tag, write_json_atomic
 from cases.registry import get_case
-from solver.config import DIFFUSION_FORMS, ConfigError, Numerics
+from solver.config import ConfigError, Numerics
 from solver.kernels import dw_array
 
 STABLE_ACCURATE = "stable-accurate"
@@ -46,133 +46,6 @@ CLASSES = (STABLE_ACCURATE, STABLE_INACCURATE, UNSTABLE)
 
 MANIFEST = "grids.json"
 STABILITY_PREFIX = "stability-"
-
-# Case -> (metric, bound, what it measures). Stratified column: at the smoke tier (dx = 0.02 m)
-# the paper's settings (cfl 1.25, c0 20 m/s) started from the hydrostatic state leave a mean
-# error at P2 over [2, t_end] s of about 0.3 % (0.33 % with the paper's incremental term, 0.29 %
-# with incremental_same_phase); started from rest, the settle transient alone leaves 2.7-5 %.
-# 3 % is ten times the error of the paper's point and three times the worst healthy point of the
-# default sweep (0.06-1.1 %: c0 = 10 m/s, delta = 0.2, density ratio 10), yet below every broken
-# one (5 % for molteni at equal densities, 6-26 % above the acoustic limit, 41 % without
-# diffusion), so no class flips on run-to-run noise. It is a coarse-tier bound, to be re-derived
-# from measured values before a sweep at the standard tier.
-ACCURACY: dict[str, tuple[str, float, str]] = {
-    "stratified-column": ("p_relerr_mean_P2", 0.03, "mean relative error at P2 over [2, t_end] s"),
-    # Verification cases (smoke tier, paper settings measured): 2.5 % Poiseuille and 1.1 %
-    # Couette velocity L2 at L/10, 1.2 % Taylor-Green velocity at 0.1 s, 2.3 % standing-wave
-    # frequency, 1.0-1.6 % slope-basin mid-depth pressure; each bound is about twice that.
-    "poiseuille": ("u_l2_rel_max", 0.05, "largest L2 velocity error over the profile times"),
-    "couette": ("u_l2_rel_max", 0.05, "largest L2 velocity error over the profile times"),
-    "taylor-green": ("u_l2_rel_t0.1", 0.03, "L2 velocity error at t = 0.1 s"),
-    "standing-wave": ("omega_relerr", 0.05, "relative error of the angular frequency"),
-    "slope-basin": ("p_relerr_mean_Pmid", 0.03, "mean relative error at the mid-depth probe"),
-    # Grilli at the smoke tier, to 0.2 s: NRMSE_range 0.153 at 0.17 s with the default settings
-    # (0.118-0.20 over the smoke sensitivity set of the report); 0.25 sits above that spread.
-    "grilli-submerged": ("nrmse_range_t0.17", 0.25, "profile NRMSE_range at 0.17 s (data)"),
-    # No data for these: the weakly compressible model's own validity, |rho/rho0 - 1| <= 3 %
-    # (SPEC §1.4 sizes c0 for about 1 %); their default smoke points measure 0.15 % (dry slide),
-    # 1.0 % (wedge) and the wedge at half its c0 3.7 %.
-    "tajnesaei-dry": ("max_density_deviation", 0.03, "largest |rho/rho0 - 1| (WCSPH validity)"),
-    "viroulet-subaerial": (
-        "max_density_deviation",
-        0.03,
-        "largest |rho/rho0 - 1| (WCSPH validity)",
-    ),
-    "heinrich-wedge": ("max_density_deviation", 0.03, "largest |rho/rho0 - 1| (WCSPH validity)"),
-}
-
-# The settings every point of a case's sweep starts from (a grid key overrides them). The
-# hydrostatic start removes the settle transient, so what a point's error measures is the
-# effect of the swept setting.
-DEFAULT_BASE_SETS: dict[str, dict[str, str]] = {
-    "stratified-column": {"initial_state": "hydrostatic"},
-    # short runs: the instabilities the grids look for show within tens of steps, and the
-    # Grilli metric needs the 0.17 s profile
-    "grilli-submerged": {"t_end": "0.2"},
-    "viroulet-subaerial": {"t_end": "0.2"},
-    "tajnesaei-dry": {"t_end": "0.1"},
-    "heinrich-wedge": {"t_end": "0.3"},
-}
-
-_FORMS = [form for form in DIFFUSION_FORMS if form != "none"]
-
-# The submerged and sub-aerial slides sweep the same caps from 2x coarser to their smoke dx.
-_CAP_X_DX_SUBMERGED = {
-    "eta_max": ["10", "1000", "100000"],
-    "dx": ["0.016", "0.008"],
-    "viscous_integrator": ["rkl2"],
-}
-
-# Named grids per case; a key with one value is a setting of that grid, not an axis of its map.
-# Runs are cached by input hash, so a point shared by several grids runs once. The smoke tier's
-# 4 s are kept (not cut to the 2.5 s the metric window would allow) because the traditional
-# baseline's bottom rows first cross the wall at about 3.4 s. Cost: the number of steps scales
-# as c0 / cfl, so the costly low-cfl, high-c0 corner is left out of the 2-D grid; the 1-D cfl
-# grid reaches down to 0.25 at the paper's c0 and brackets the linear RK4 limit (2.49). Measured:
-# 55 points, 49 runs, 4.7e7 particle-steps, 330 s on the 2-core machine (one numba thread).
-DEFAULT_GRIDS: dict[str, dict[str, dict[str, list[str]]]] = {
-    "stratified-column": {
-        "cfl": {"cfl": ["0.25", "0.5", "1.0", "1.25", "1.5", "2.0", "2.25", "2.5", "3.0", "4.0"]},
-        "cfl_x_c0": {"cfl": ["1.0", "2.0", "2.5", "3.0"], "c0": ["10", "20", "40", "80"]},
-        "density_ratio_x_diffusion": {
-            "rho_upper": ["1000", "100", "10", "1"],
-            "rho_lower": ["1000"],
-            "density_diffusion": _FORMS,
-        },
-        "diffusion": {"density_diffusion": _FORMS},
-        "delta": {"delta": ["0", "0.05", "0.1", "0.2"]},
-    },
-    # The channels are viscous-step limited (cfl does not set dt): c0 and delta are the knobs.
-    "poiseuille": {"c0": {"c0": ["1", "2", "4", "8"]}, "delta": {"delta": ["0", "0.1", "0.2"]}},
-    "couette": {"c0": {"c0": ["1", "2", "4", "8"]}, "delta": {"delta": ["0", "0.1", "0.2"]}},
-    "taylor-green": {
-        "cfl": {"cfl": ["0.5", "1.25", "2.0", "2.5", "3.0"]},
-        "c0": {"c0": ["5", "10", "20"]},
-    },
-    "standing-wave": {
-        "cfl": {"cfl": ["0.5", "1.25", "2.0", "2.5", "3.0"]},
-        "c0": {"c0": ["11", "22", "44"]},
-    },
-    "slope-basin": {
-        "cfl": {"cfl": ["0.5", "1.25", "2.0", "2.5", "3.0"]},
-        "slope": {"slope_deg": ["35", "45"]},
-    },
-    # Granular slides: the explicit viscous step sets dt at the smoke cap, so the cfl grid uses
-    # RKL2 (acoustic dt) to reach the acoustic limit; at large caps only RKL2 is affordable
-    # (the explicit step shrinks as 1/eta_max: 3e-8 s for the dry slide at 1e5 Pa s).
-    "tajnesaei-dry": {
-        "cfl": {"cfl": ["0.5", "1.25", "2.0", "2.5", "3.0"], "viscous_integrator": ["rkl2"]},
-        "c0": {"c0": ["10", "20", "40", "80"]},
-        "eta_max_x_m": {
-            "eta_max": ["10", "1000", "100000"],
-            "m": ["1", "100", "10000"],
-            "viscous_integrator": ["rkl2"],
-        },
-        "eta_max_x_dx": {
-            "eta_max": ["10", "1000", "100000"],
-            "dx": ["0.008", "0.004", "0.002"],
-            "viscous_integrator": ["rkl2"],
-        },
-    },
-    "grilli-submerged": {
-        "cfl": {"cfl": ["0.5", "1.25", "2.5", "3.0"], "viscous_integrator": ["rkl2"]},
-        "c0": {"c0": ["10", "20", "40", "80"]},
-        "eta_max_x_dx": _CAP_X_DX_SUBMERGED,
-        "m": {"m": ["1", "100", "10000"], "viscous_integrator": ["rkl2"]},
-    },
-    "viroulet-subaerial": {
-        "cfl": {"cfl": ["0.5", "1.25", "2.5", "3.0"], "viscous_integrator": ["rkl2"]},
-        "c0": {"c0": ["12.5", "25", "50", "100"]},
-        "eta_max_x_dx": _CAP_X_DX_SUBMERGED,
-    },
-    # The wedge: water and a rigid body (no granular phase), acoustic dt.
-    "heinrich-wedge": {
-        "cfl": {"cfl": ["0.5", "1.25", "2.5", "3.0"]},
-        "c0": {"c0": ["20", "40", "80", "160"]},
-        "density_ratio": {"rho_body": ["1000", "2000", "4000"]},
-        "dx": {"dx": ["0.08", "0.04", "0.02"]},
-    },
-}
 
 # RK4's stability interval on the imaginary axis: |1 + z + z^2/2 + z^3/6 + z^4/24| <= 1 for
 # z = i y exactly when |y| <= 2 sqrt(2).
@@ -212,13 +85,15 @@ class StabilityPoint:
 
 
 def accuracy(case_name: str) -> tuple[str, float, str]:
-    """The case's accuracy metric, its bound and a description; CaseError if none."""
-    try:
-        return ACCURACY[case_name]
-    except KeyError:
+    """The case's accuracy metric, its bound and a description
+    (``spec.stability.accuracy``); CaseError if it declares none."""
+    bound = get_case(case_name).spec.stability.accuracy
+    if bound is None:
         raise CaseError(
-            f"no accuracy metric registered for case {case_name!r} in cases.stability.ACCURACY"
-        ) from None
+            f"case {case_name!r} declares no accuracy metric (spec.stability.accuracy), so its "
+            "stable points cannot be split into accurate and inaccurate"
+        )
+    return bound
 
 
 def point_from_result(
@@ -327,7 +202,7 @@ def sweep_grids(
     progress: bool = False,
 ) -> list[StabilityPoint]:
     """Sweep several named grids; a point they share is run (or forced) once."""
-    base = dict(DEFAULT_BASE_SETS.get(case.name, {}) if base_sets is None else base_sets)
+    base = dict(case.spec.stability.base_sets if base_sets is None else base_sets)
     accuracy(case.name)
     # Resolve every point before running any, so a bad key costs no simulation.
     plans = {name: grid_points(case, grid, tier, base) for name, grid in grids.items()}
@@ -382,7 +257,7 @@ def sweep(
     """Run the cartesian product of ``grid`` (key -> value strings) and classify each point.
 
     ``base_sets`` (``--set`` strings) apply to every point, the grid's own keys override them;
-    ``None`` means the case's :data:`DEFAULT_BASE_SETS`. ``name`` labels the grid in the
+    ``None`` means the case's ``spec.stability.base_sets``. ``name`` labels the grid in the
     folder's manifest (default :func:`grid_name`).
     """
     return sweep_grids(
@@ -622,8 +497,8 @@ def cmd_stability(args: argparse.Namespace) -> int:
         if args.grid:
             grid = parse_grid(args.grid)
             grids: Mapping[str, Mapping[str, Sequence[str]]] = {grid_name(grid): grid}
-        elif case.name in DEFAULT_GRIDS:
-            grids = DEFAULT_GRIDS[case.name]
+        elif case.spec.stability.grids:
+            grids = case.spec.stability.grids
         else:
             raise CaseError(f"case {case.name!r} has no default stability grid; give --grid")
         t0 = time.perf_counter()

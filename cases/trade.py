@@ -37,22 +37,6 @@ from cases.metrics import nrmse_range
 from cases.registry import get_case
 from cases.stability import grid_points, parse_grid
 
-# Default studies (SPEC §4.2, §5.6; issue "Speed"): the viscosity cap and the viscous integrator
-# at two resolutions, in the tank cut at 1.2 m and to 0.32 s so that the explicit points at
-# 4 mm stay affordable (the slide and its near wave are unaffected by the end wall by then:
-# the wave reaches it at about 0.5 s). The reference is the finest explicit run at the largest
-# cap, the closest to the uncapped rheology with the reference integrator.
-_CAP_X_INTEGRATOR = {
-    "tier": "standard",
-    "dx": (0.008, 0.004),
-    "grid": {"eta_max": ["100.0", "1000.0", "10000.0"], "viscous_integrator": ["rkl2", "explicit"]},
-    "reference": {"viscous_integrator": "explicit", "eta_max": "1000.0"},
-}
-DEFAULT_TRADES: dict[str, dict[str, Any]] = {
-    "grilli-submerged": {**_CAP_X_INTEGRATOR, "sets": {"x_end": "1.2", "t_end": "0.32"}},
-    "viroulet-subaerial": {**_CAP_X_INTEGRATOR, "sets": {"t_end": "0.3"}},
-}
-
 
 def profile_difference(
     run: pd.DataFrame, ref: pd.DataFrame, *, slide_eps_m: float = 1e-6
@@ -153,7 +137,7 @@ def trade_study(
             if run_missing
             else recorded_result(case, params, out)
         )
-        points.append(_point(dx, combo, out, params, result, getattr(case, "trade_metrics", ())))
+        points.append(_point(dx, combo, out, params, result, case.spec.trade_metrics))
         if result is None and (stale := stale_result(case, params, out)) is not None:
             # a run of other inputs is not this point: say so rather than use or hide it
             old, changed = stale
@@ -306,22 +290,22 @@ def cmd_trade(args: argparse.Namespace) -> int:
     """Run the study and print its table: 0, or 2 for bad input."""
     try:
         case = get_case(args.case)
-        default = DEFAULT_TRADES.get(case.name, {})
-        grid = parse_grid(args.grid) if args.grid else default.get("grid")
-        dxs = args.dx or default.get("dx")
+        default = case.spec.trade
+        grid = parse_grid(args.grid) if args.grid else (default.grid if default else None)
+        dxs = args.dx or (default.dx if default else None)
         if not grid or not dxs:
             raise CaseError(f"case {case.name!r} has no default trade study; give --grid and --dx")
-        sets = {**(default.get("sets", {}) if not args.grid else {}), **parse_sets(args.set)}
+        sets = {**(default.sets if default and not args.grid else {}), **parse_sets(args.set)}
         reference = (
             parse_sets(args.reference, "--reference")
             if args.reference is not None
-            else (default.get("reference") if not args.grid else None)
+            else (default.reference if default and not args.grid else None)
         )
         study = trade_study(
             case,
             grid,
             dxs,
-            tier=args.tier or default.get("tier", "standard"),
+            tier=args.tier or (default.tier if default else "standard"),
             sets=sets,
             reference=reference,
             runs_dir=args.runs,

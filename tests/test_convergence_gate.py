@@ -30,7 +30,7 @@ def _study(case: str, errors: list[float], tier: str = "standard") -> dict:
     from cases.metrics import observed_order
 
     dxs = [0.01, 0.005, 0.0025]
-    metrics = get_case(case).convergence_metrics
+    metrics = get_case(case).spec.convergence.metrics
     est = observed_order(dxs, errors)
     return {
         "case": case,
@@ -82,5 +82,5 @@ def test_gate_fails_a_study_whose_errors_do_not_fall(tmp_path: Path) -> None:
 @pytest.mark.parametrize("name", ["poiseuille", "couette", "taylor-green", "standing-wave"])
 def test_every_band_can_fail(name: str) -> None:
     """A band is an interval that excludes zero order: a stalled error always fails it."""
-    for lo, hi, why in get_case(name).expected_order.values():
+    for lo, hi, why in get_case(name).spec.convergence.expected_order.values():
         assert 0.0 < lo - FINEST_PAIR_SLACK < hi and why

@@ -101,7 +101,7 @@ def test_case_file_maps_to_case_attributes_and_flat_parameters(column):
         density_diffusion="incremental", gravity_m_s2=(0.0, -9.81)
     )
     # The CSV holds ms and kPa; the file's mapping turns them into s (shifted by 0.5 s) and Pa.
-    ref = column.spec.references["exact"]
+    ref = column.definition.references["exact"]
     np.testing.assert_allclose(ref.x, np.linspace(0.5, 1.0, 11), rtol=0, atol=1e-12)
     np.testing.assert_allclose(ref.y, 490.5, rtol=0, atol=1e-9)
 
@@ -298,7 +298,7 @@ def test_rigid_phase_becomes_a_body_with_its_motion_model(block, tmp_path):
     assert n_r > 0 and np.count_nonzero(scene.particles.body == 0) == n_r
     planar = block.build(block.resolve("smoke", variant="planar")).bodies[0].motion
     assert isinstance(planar, PlanarContact) and planar.contact_spacing_m == 0.02
-    assert planar.walls == tuple(block.spec.walls.values()) and planar.mu == 0.25
+    assert planar.walls == tuple(block.definition.walls.values()) and planar.mu == 0.25
     # a slope falling to the left, a clockwise polygon and a stop: the normal still points up
     # out of the bed, the polygon is turned counter-clockwise
     text = RIGID_FILE.read_text().replace("[4.0, -3.0]", "[-4.0, -3.0]\nstop_travel = 0.5")

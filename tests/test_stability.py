@@ -9,11 +9,8 @@ import pandas as pd
 import pytest
 
 from cases.case import CaseError
-from cases.registry import get_case
+from cases.registry import CATALOGUE, get_case
 from cases.stability import (
-    ACCURACY,
-    DEFAULT_BASE_SETS,
-    DEFAULT_GRIDS,
     STABLE_ACCURATE,
     STABLE_INACCURATE,
     UNSTABLE,
@@ -212,15 +209,18 @@ def test_a_finished_run_without_the_accuracy_metric_is_bad_input():
         point_from_result(_result("ok", None), grid="g", params={}, run_dir="d")
 
 
-@pytest.mark.parametrize("name", sorted(DEFAULT_GRIDS))
+@pytest.mark.parametrize(
+    "name", sorted(name for name, case in CATALOGUE.items() if case.spec.stability.grids)
+)
 def test_every_default_grid_resolves_and_has_an_accuracy_bound(name):
     # a grid key the case does not know would only fail when someone runs the sweep
     case = get_case(name)
-    assert name in ACCURACY
-    for grid in DEFAULT_GRIDS[name].values():
+    study = case.spec.stability
+    assert study.accuracy is not None
+    for grid in study.grids.values():
         for key, values in grid.items():
             for value in values:
-                case.resolve("smoke", sets={**DEFAULT_BASE_SETS.get(name, {}), key: value})
+                case.resolve("smoke", sets={**study.base_sets, key: value})
 
 
 @pytest.fixture(scope="module")

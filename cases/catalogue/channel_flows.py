@@ -19,7 +19,16 @@ import numpy as np
 import pandas as pd
 
 from cases.analytic import couette_startup, poiseuille_startup, two_layer_poiseuille_steady
-from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
+from cases.case import (
+    Case,
+    CaseError,
+    CaseOutput,
+    CaseSpec,
+    ConvergenceStudy,
+    StabilityStudy,
+    Tier,
+    numerics_from,
+)
 from cases.fem1d import observed_order, two_layer_poiseuille_transient
 from cases.metrics import error_norms
 from cases.probes import Snapshots
@@ -40,28 +49,40 @@ class ChannelFlow(Case):
         "standard": Tier(0.005, 0.5, "L/20, to 0.5 s (near steady)"),
         "paper": Tier(0.0025, 0.5, "L/40"),
     }
-    convergence_metrics = ("u_l2_rel_max", "u_linf_rel_max")
-    # The Morris Laplacian's truncation error on the lattice is O(dx^2) at fixed h/dx: second
-    # order in the interior. Its regularisation 0.01 h^2 (Eq. 17) is a fixed fraction of h and
-    # lowered the operator by 1.5 % at every dx, which was the floor of these studies (orders
-    # 0.44 / 0.58 on the finest pair); with 1e-4 what remains is the lattice quadrature error of
-    # the kernel's second moment, 8e-4 of the operator at h/dx = 2, below the errors studied.
-    # The parallel flow keeps the lattice regular and the density uniform, so neither the
-    # compressibility nor the diffusion enters. The no-slip ghost velocity (2 u_w - Shepard
-    # mean) is not exact for a curved profile: it perturbs the Laplacian only within h of the
-    # wall, where the Dirichlet Green's function is itself O(h), so the interior sees O(h^2)
-    # (L2 measured 2.0-2.3 from L/10 to L/40); the largest error sits in the wall rows and
-    # converges between first and second order (measured 1.3-2.2).
-    expected_order = {
-        "u_l2_rel_max": (1.5, 2.5, "second-order Laplacian, wall error confined to h"),
-        "u_linf_rel_max": (1.0, 2.5, "largest error in the wall rows"),
-    }
-    # resolutions of the convergence study that `validate` runs at each tier (L = 0.1 m)
-    convergence_dx = {
-        "smoke": (0.01, 0.005),
-        "standard": (0.01, 0.005, 0.0025),
-        "paper": (0.01, 0.005, 0.0025, 0.00125),
-    }
+    spec = CaseSpec(
+        convergence=ConvergenceStudy(
+            # resolutions of the convergence study that `validate` runs at each tier (L = 0.1 m)
+            dx={
+                "smoke": (0.01, 0.005),
+                "standard": (0.01, 0.005, 0.0025),
+                "paper": (0.01, 0.005, 0.0025, 0.00125),
+            },
+            metrics=("u_l2_rel_max", "u_linf_rel_max"),
+            # The Morris Laplacian's truncation error on the lattice is O(dx^2) at fixed h/dx:
+            # second order in the interior. Its regularisation 0.01 h^2 (Eq. 17) is a fixed
+            # fraction of h and lowered the operator by 1.5 % at every dx, which was the floor of
+            # these studies (orders 0.44 / 0.58 on the finest pair); with 1e-4 what remains is the
+            # lattice quadrature error of the kernel's second moment, 8e-4 of the operator at
+            # h/dx = 2, below the errors studied. The parallel flow keeps the lattice regular and
+            # the density uniform, so neither the compressibility nor the diffusion enters. The
+            # no-slip ghost velocity (2 u_w - Shepard mean) is not exact for a curved profile: it
+            # perturbs the Laplacian only within h of the wall, where the Dirichlet Green's
+            # function is itself O(h), so the interior sees O(h^2) (L2 measured 2.0-2.3 from L/10
+            # to L/40); the largest error sits in the wall rows and converges between first and
+            # second order (measured 1.3-2.2).
+            expected_order={
+                "u_l2_rel_max": (1.5, 2.5, "second-order Laplacian, wall error confined to h"),
+                "u_linf_rel_max": (1.0, 2.5, "largest error in the wall rows"),
+            },
+        ),
+        # The channels are viscous-step limited (cfl does not set dt): c0 and delta are the
+        # knobs. Accuracy bound: 2.5 % Poiseuille and 1.1 % Couette velocity L2 at L/10 with the
+        # paper's settings (smoke tier); the bound is about twice that.
+        stability=StabilityStudy(
+            accuracy=("u_l2_rel_max", 0.05, "largest L2 velocity error over the profile times"),
+            grids={"c0": {"c0": ["1", "2", "4", "8"]}, "delta": {"delta": ["0", "0.1", "0.2"]}},
+        ),
+    )
 
     def default_parameters(self) -> dict[str, Any]:
         return {

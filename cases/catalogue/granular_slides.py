@@ -21,7 +21,17 @@ import numpy as np
 import pandas as pd
 from matplotlib.path import Path
 
-from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
+from cases.case import (
+    WCSPH_VALIDITY,
+    Case,
+    CaseError,
+    CaseOutput,
+    CaseSpec,
+    StabilityStudy,
+    Tier,
+    TradeStudy,
+    numerics_from,
+)
 from cases.metrics import profile_errors, run_health_metrics
 from cases.probes import SlideProfiles, Snapshots, WaveGauges
 from cases.references import ReferenceDataError, grilli_profiles
@@ -33,6 +43,28 @@ from solver.pore_pressure import hydrostatic_pore_density
 from solver.simulation import Observer, RunSummary, Scene
 
 WATER, GRAINS = 0, 1
+
+# Stability grids. The explicit viscous step sets dt at the smoke cap, so the cfl grids use
+# RKL2 (acoustic dt) to reach the acoustic limit; at large caps only RKL2 is affordable (the
+# explicit step shrinks as 1/eta_max: 3e-8 s for the dry slide at 1e5 Pa s). The submerged and
+# sub-aerial slides sweep the same caps from 2x coarser to their smoke dx. Short runs: the
+# instabilities the grids look for show within tens of steps, and the Grilli metric needs the
+# 0.17 s profile.
+_CAP_X_DX_SUBMERGED = {
+    "eta_max": ["10", "1000", "100000"],
+    "dx": ["0.016", "0.008"],
+    "viscous_integrator": ["rkl2"],
+}
+_CFL_RKL2 = {"cfl": ["0.5", "1.25", "2.5", "3.0"], "viscous_integrator": ["rkl2"]}
+# Trade study (SPEC §4.2, §5.6; issue "Speed"): the viscosity cap and the viscous integrator at
+# two resolutions, to 0.32 s so that the explicit points at 4 mm stay affordable. The reference
+# is the finest explicit run at the largest cap, the closest to the uncapped rheology with the
+# reference integrator.
+_CAP_X_INTEGRATOR = {
+    "dx": (0.008, 0.004),
+    "grid": {"eta_max": ["100.0", "1000.0", "10000.0"], "viscous_integrator": ["rkl2", "explicit"]},
+    "reference": {"viscous_integrator": "explicit", "eta_max": "1000.0"},
+}
 
 
 class GranularSlide(Case):
@@ -397,6 +429,30 @@ class TajnesaeiDry(GranularSlide):
     # free-slip ghosts leave the base to the friction boundary alone (SPEC §2.5, §6.8); the
     # no-slip base lets the mu(I) stress act on the ramp and floor (docs/physics.md §2.3 option)
     validation_matrix = ({}, {"viscous_wall": "no_slip"})
+    # No data: the accuracy bound is the WCSPH validity (the default smoke point: 0.15 %).
+    spec = CaseSpec(
+        stability=StabilityStudy(
+            accuracy=WCSPH_VALIDITY,
+            base_sets={"t_end": "0.1"},
+            grids={
+                "cfl": {
+                    "cfl": ["0.5", "1.25", "2.0", "2.5", "3.0"],
+                    "viscous_integrator": ["rkl2"],
+                },
+                "c0": {"c0": ["10", "20", "40", "80"]},
+                "eta_max_x_m": {
+                    "eta_max": ["10", "1000", "100000"],
+                    "m": ["1", "100", "10000"],
+                    "viscous_integrator": ["rkl2"],
+                },
+                "eta_max_x_dx": {
+                    "eta_max": ["10", "1000", "100000"],
+                    "dx": ["0.008", "0.004", "0.002"],
+                    "viscous_integrator": ["rkl2"],
+                },
+            },
+        ),
+    )
     tiers = {
         "smoke": Tier(
             0.004, 0.25, "dx = 4 mm (15 rows), eta_max = 10 Pa s: a minute", {"eta_max": 10.0}
@@ -433,12 +489,29 @@ class GrilliSubmerged(GranularSlide):
     profile_times = (0.0, 0.02, 0.17, 0.32, 0.47, 0.62)
     snapshot_times = (0.02, 0.17, 0.47, 0.62)
     reference_note = "Digitised Grilli et al. (2017) slide profiles (reference_data/grilli2017)."
-    # the errors a trade study (cases.trade) records against cost
-    trade_metrics = (
-        "nrmse_range_t0.17",
-        "nrmse_range_t0.17_shift0.12",
-        "nrmse_range_t0.32",
-        "nrmse_range_t0.47",
+    # Accuracy bound: NRMSE_range 0.153 at 0.17 s with the default settings at the smoke tier,
+    # to 0.2 s (0.118-0.20 over the smoke sensitivity set of the report); 0.25 sits above that
+    # spread. The trade study runs in the tank cut at 1.2 m (the slide and its near wave are
+    # unaffected by the end wall by 0.32 s: the wave reaches it at about 0.5 s).
+    spec = CaseSpec(
+        stability=StabilityStudy(
+            accuracy=("nrmse_range_t0.17", 0.25, "profile NRMSE_range at 0.17 s (data)"),
+            base_sets={"t_end": "0.2"},
+            grids={
+                "cfl": _CFL_RKL2,
+                "c0": {"c0": ["10", "20", "40", "80"]},
+                "eta_max_x_dx": _CAP_X_DX_SUBMERGED,
+                "m": {"m": ["1", "100", "10000"], "viscous_integrator": ["rkl2"]},
+            },
+        ),
+        trade=TradeStudy(**_CAP_X_INTEGRATOR, sets={"x_end": "1.2", "t_end": "0.32"}),
+        # the errors a trade study (cases.trade) records against cost
+        trade_metrics=(
+            "nrmse_range_t0.17",
+            "nrmse_range_t0.17_shift0.12",
+            "nrmse_range_t0.32",
+            "nrmse_range_t0.47",
+        ),
     )
     tiers = {
         "smoke": Tier(
@@ -507,6 +580,19 @@ class VirouletSubaerial(GranularSlide):
     reference_note = (
         "No experimental data: the Viroulet profiles and gauge records were not found; the "
         "comparison is qualitative (paper Figs. 18-20)."
+    )
+    # No data: the accuracy bound is the WCSPH validity.
+    spec = CaseSpec(
+        stability=StabilityStudy(
+            accuracy=WCSPH_VALIDITY,
+            base_sets={"t_end": "0.2"},
+            grids={
+                "cfl": _CFL_RKL2,
+                "c0": {"c0": ["12.5", "25", "50", "100"]},
+                "eta_max_x_dx": _CAP_X_DX_SUBMERGED,
+            },
+        ),
+        trade=TradeStudy(**_CAP_X_INTEGRATOR, sets={"t_end": "0.3"}),
     )
     tiers = {
         "smoke": Tier(0.008, 0.5, "dx = 8 mm, eta_max = 100 Pa s: minutes", {"eta_max": 100.0}),

@@ -20,7 +20,16 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
+from cases.case import (
+    WCSPH_VALIDITY,
+    Case,
+    CaseError,
+    CaseOutput,
+    CaseSpec,
+    StabilityStudy,
+    Tier,
+    numerics_from,
+)
 from cases.metrics import rmse, run_health_metrics
 from cases.probes import Snapshots, WaveGauges
 from cases.references import ReferenceDataError, load_reference_csv, reference_root
@@ -73,6 +82,21 @@ class HeinrichWedge(Case):
         "planar": {"motion": "planar"},
         "rho-1000": {"rho_body": 1000.0},
     }
+    # The wedge: water and a rigid body (no granular phase), acoustic dt. No data to bound the
+    # accuracy: the weakly compressible model's own validity |rho/rho0 - 1| <= 3 % (SPEC §1.4
+    # sizes c0 for about 1 %; the default smoke point measures 1.0 %, half the c0 3.7 %).
+    spec = CaseSpec(
+        stability=StabilityStudy(
+            accuracy=WCSPH_VALIDITY,
+            base_sets={"t_end": "0.3"},
+            grids={
+                "cfl": {"cfl": ["0.5", "1.25", "2.5", "3.0"]},
+                "c0": {"c0": ["20", "40", "80", "160"]},
+                "density_ratio": {"rho_body": ["1000", "2000", "4000"]},
+                "dx": {"dx": ["0.08", "0.04", "0.02"]},
+            },
+        ),
+    )
 
     def matrix(self, tier: str) -> tuple[Mapping[str, Any], ...]:
         """At the smoke tier also the friction and motion-model variants (seconds each)."""

@@ -17,7 +17,16 @@ from typing import Any
 
 import numpy as np
 
-from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
+from cases.case import (
+    Case,
+    CaseError,
+    CaseOutput,
+    CaseSpec,
+    ConvergenceStudy,
+    StabilityStudy,
+    Tier,
+    numerics_from,
+)
 from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
 from cases.metrics import error_norms, probe_window_metrics, run_health_metrics
 from cases.probes import PressureProbes, Snapshots
@@ -48,12 +57,25 @@ class SlopeBasin(Case):
     # kernel and the slanted wall, which a Cartesian lattice meets 0.65-0.71 dx away, are each
     # represented to O(dx), and the spurious currents they drive scale with that pressure
     # error. First order is expected; above it, a coarse grid that is pre-asymptotic.
-    convergence_metrics = ("particle_p_l2_rel_final", "max_speed_m_s")
-    expected_order = {
-        "particle_p_l2_rel_final": (0.7, 2.5, "O(dx) free surface and slanted wall"),
-        "max_speed_m_s": (0.7, 2.5, "currents driven by the O(dx) boundary pressure error"),
-    }
-    convergence_dx = {"standard": (0.02, 0.01, 0.005)}
+    spec = CaseSpec(
+        convergence=ConvergenceStudy(
+            dx={"standard": (0.02, 0.01, 0.005)},
+            metrics=("particle_p_l2_rel_final", "max_speed_m_s"),
+            expected_order={
+                "particle_p_l2_rel_final": (0.7, 2.5, "O(dx) free surface and slanted wall"),
+                "max_speed_m_s": (0.7, 2.5, "currents driven by the O(dx) boundary pressure error"),
+            },
+        ),
+        # Accuracy bound: 1.0-1.6 % mid-depth pressure error with the paper's settings (smoke
+        # tier), about twice that.
+        stability=StabilityStudy(
+            accuracy=("p_relerr_mean_Pmid", 0.03, "mean relative error at the mid-depth probe"),
+            grids={
+                "cfl": {"cfl": ["0.5", "1.25", "2.0", "2.5", "3.0"]},
+                "slope": {"slope_deg": ["35", "45"]},
+            },
+        ),
+    )
     validation_matrix = (
         {"slope_deg": 35.0, "initial_state": "hydrostatic"},
         {"slope_deg": 45.0, "initial_state": "hydrostatic"},

@@ -22,7 +22,16 @@ from cases.analytic import (
     standing_wave_frequency_compressible,
     standing_wave_viscous_decay_rate,
 )
-from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
+from cases.case import (
+    Case,
+    CaseError,
+    CaseOutput,
+    CaseSpec,
+    ConvergenceStudy,
+    StabilityStudy,
+    Tier,
+    numerics_from,
+)
 from cases.probes import WaveGauges
 from solver.config import Phase, Physics
 from solver.geometry import Wall, build_ghosts, lattice_points
@@ -117,9 +126,22 @@ class StandingWave(Case):
     # delta, and the amplitude grows slowly), so this study fails its band until it is found.
     # dx = 0.04 m is left out: the 10 mm amplitude is a quarter spacing and the surface
     # detection reads 27 mm at t = 0.
-    convergence_metrics = ("omega_relerr_model",)
-    expected_order = {"omega_relerr_model": (1.0, 2.0, "O(dx) free surface of the kernel")}
-    convergence_dx = {"standard": (0.02, 0.01, 0.005), "paper": (0.01, 0.005, 0.0025)}
+    spec = CaseSpec(
+        convergence=ConvergenceStudy(
+            dx={"standard": (0.02, 0.01, 0.005), "paper": (0.01, 0.005, 0.0025)},
+            metrics=("omega_relerr_model",),
+            expected_order={"omega_relerr_model": (1.0, 2.0, "O(dx) free surface of the kernel")},
+        ),
+        # Accuracy bound: 2.3 % frequency error with the paper's settings (smoke tier), about
+        # twice that.
+        stability=StabilityStudy(
+            accuracy=("omega_relerr", 0.05, "relative error of the angular frequency"),
+            grids={
+                "cfl": {"cfl": ["0.5", "1.25", "2.0", "2.5", "3.0"]},
+                "c0": {"c0": ["11", "22", "44"]},
+            },
+        ),
+    )
 
     def default_parameters(self) -> dict[str, Any]:
         return {

@@ -17,7 +17,15 @@ import numpy as np
 from scipy.optimize import OptimizeWarning, curve_fit
 
 from cases.analytic import TwoLayerModes
-from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
+from cases.case import (
+    Case,
+    CaseError,
+    CaseOutput,
+    CaseSpec,
+    StabilityStudy,
+    Tier,
+    numerics_from,
+)
 from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
 from cases.metrics import probe_window_metrics, run_health_metrics
 from cases.probes import ModeAmplitude, PressureProbes, Snapshots
@@ -25,6 +33,8 @@ from solver.config import DIFFUSION_FORMS, Phase, Physics
 from solver.geometry import Wall, build_ghosts, lattice_points
 from solver.particles import make_particles
 from solver.simulation import Observer, RunSummary, Scene
+
+DIFFUSION_FORMS_ON = [form for form in DIFFUSION_FORMS if form != "none"]
 
 PROBES = ("P1", "Pint", "P2")
 # The paper's Fig. 4 comparison runs every diffusion form from both initial states.
@@ -66,6 +76,41 @@ class StratifiedColumn(Case):
         "no-diffusion": {"delta": 0.0},
     }
     validation_matrix = MATRIX
+    # Accuracy bound of the stability maps: at the smoke tier (dx = 0.02 m) the paper's
+    # settings (cfl 1.25, c0 20 m/s) started from the hydrostatic state leave a mean error at P2
+    # over [2, t_end] s of about 0.3 % (0.33 % with the paper's incremental term, 0.29 % with
+    # incremental_same_phase); started from rest, the settle transient alone leaves 2.7-5 %.
+    # 3 % is ten times the error of the paper's point and three times the worst healthy point
+    # of the default sweep (0.06-1.1 %: c0 = 10 m/s, delta = 0.2, density ratio 10), yet below
+    # every broken one (5 % for molteni at equal densities, 6-26 % above the acoustic limit,
+    # 41 % without diffusion), so no class flips on run-to-run noise. It is a coarse-tier bound,
+    # to be re-derived from measured values before a sweep at the standard tier. The
+    # hydrostatic start of every point removes the settle transient, so a point's error
+    # measures the swept setting. The smoke tier's 4 s are kept (not cut to the 2.5 s the
+    # metric window would allow) because the traditional baseline's bottom rows first cross the
+    # wall at about 3.4 s. Cost: the number of steps scales as c0 / cfl, so the costly low-cfl,
+    # high-c0 corner is left out of the 2-D grid; the 1-D cfl grid reaches down to 0.25 at the
+    # paper's c0 and brackets the linear RK4 limit (2.49). Measured: 55 points, 49 runs,
+    # 4.7e7 particle-steps, 330 s on the 2-core machine (one numba thread).
+    spec = CaseSpec(
+        stability=StabilityStudy(
+            accuracy=("p_relerr_mean_P2", 0.03, "mean relative error at P2 over [2, t_end] s"),
+            base_sets={"initial_state": "hydrostatic"},
+            grids={
+                "cfl": {
+                    "cfl": ["0.25", "0.5", "1.0", "1.25", "1.5", "2.0", "2.25", "2.5", "3.0", "4.0"]
+                },
+                "cfl_x_c0": {"cfl": ["1.0", "2.0", "2.5", "3.0"], "c0": ["10", "20", "40", "80"]},
+                "density_ratio_x_diffusion": {
+                    "rho_upper": ["1000", "100", "10", "1"],
+                    "rho_lower": ["1000"],
+                    "density_diffusion": DIFFUSION_FORMS_ON,
+                },
+                "diffusion": {"density_diffusion": DIFFUSION_FORMS_ON},
+                "delta": {"delta": ["0", "0.05", "0.1", "0.2"]},
+            },
+        ),
+    )
 
     def default_parameters(self) -> dict[str, Any]:
         return {

@@ -30,7 +30,16 @@ import numpy as np
 import pandas as pd
 
 from cases.analytic import taylor_green, taylor_green_kinetic_energy_ratio
-from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
+from cases.case import (
+    Case,
+    CaseError,
+    CaseOutput,
+    CaseSpec,
+    ConvergenceStudy,
+    StabilityStudy,
+    Tier,
+    numerics_from,
+)
 from cases.metrics import error_norms
 from cases.probes import Snapshots
 from solver.config import Phase, Physics
@@ -49,21 +58,35 @@ class TaylorGreen(Case):
         "standard": Tier(1.0 / 50, 1.0, "50 x 50, to 1 s (kinetic energy falls to 21 %)"),
         "paper": Tier(1.0 / 100, 1.0, "100 x 100"),
     }
-    convergence_metrics = ("u_l2_rel_max", "ke_relerr_max")
-    # Second order is what the operators give on a lattice that shifting keeps near-regular
-    # (O(dx^2) truncation of the corrected divergence, the Laplacian and the symmetric pressure
-    # term at fixed h/dx, with the lattice quadrature floor 8e-4 of the viscous operator below
-    # the errors studied). The coarsest grid (25 per side) is pre-asymptotic in the 0.2-0.3 s
-    # lattice transient, which can make the fitted order exceed 2. The kinetic-energy error is
-    # the largest over time of a signed error whose sign and time of maximum change with dx
-    # (at 25 per side it is the end of the run, at 50 the 0.3 s transient), so its order is
-    # that of the velocity only up to that switch: at least first order (measured 1.50).
-    expected_order = {
-        "u_l2_rel_max": (1.5, 3.0, "second-order operators on a shifted lattice"),
-        "ke_relerr_max": (1.0, 3.0, "maximum over time of a signed error: at least first"),
-    }
     validation_matrix = ({}, {"shifting": False, "velocity_divergence": "plain"})
-    convergence_dx = {"standard": (1.0 / 25, 1.0 / 50, 1.0 / 100)}
+    spec = CaseSpec(
+        convergence=ConvergenceStudy(
+            dx={"standard": (1.0 / 25, 1.0 / 50, 1.0 / 100)},
+            metrics=("u_l2_rel_max", "ke_relerr_max"),
+            # Second order is what the operators give on a lattice that shifting keeps
+            # near-regular (O(dx^2) truncation of the corrected divergence, the Laplacian and the
+            # symmetric pressure term at fixed h/dx, with the lattice quadrature floor 8e-4 of the
+            # viscous operator below the errors studied). The coarsest grid (25 per side) is
+            # pre-asymptotic in the 0.2-0.3 s lattice transient, which can make the fitted order
+            # exceed 2. The kinetic-energy error is the largest over time of a signed error whose
+            # sign and time of maximum change with dx (at 25 per side it is the end of the run, at
+            # 50 the 0.3 s transient), so its order is that of the velocity only up to that
+            # switch: at least first order (measured 1.50).
+            expected_order={
+                "u_l2_rel_max": (1.5, 3.0, "second-order operators on a shifted lattice"),
+                "ke_relerr_max": (1.0, 3.0, "maximum over time of a signed error: at least first"),
+            },
+        ),
+        # Accuracy bound: 1.2 % velocity error at 0.1 s with the paper's settings (smoke tier),
+        # about twice that.
+        stability=StabilityStudy(
+            accuracy=("u_l2_rel_t0.1", 0.03, "L2 velocity error at t = 0.1 s"),
+            grids={
+                "cfl": {"cfl": ["0.5", "1.25", "2.0", "2.5", "3.0"]},
+                "c0": {"c0": ["5", "10", "20"]},
+            },
+        ),
+    )
 
     def default_parameters(self) -> dict[str, Any]:
         return {

@@ -18,12 +18,12 @@ import numpy as np
 from matplotlib.patches import Patch, Rectangle
 
 from cases.stability import (
-    ACCURACY,
     STABILITY_PREFIX,
     STABLE_ACCURATE,
     STABLE_INACCURATE,
     UNSTABLE,
     StabilityPoint,
+    accuracy,
     limit_sentence,
     points_from_runs,
     rk4_acoustic_cfl_limit,
@@ -119,7 +119,7 @@ def section(points_or_runs: Sequence[StabilityPoint] | Sequence[Mapping[str, Any
     points += points_from_runs(runs)
     if not points:
         return "<p><em>no stability sweep recorded</em></p>"
-    metric, bound, what = ACCURACY[points[0].case]
+    metric, bound, what = accuracy(points[0].case)
     unique = {p.run_dir: p for p in points}.values()
     parts = [
         "<h3>Stability maps</h3>",
