@@ -11,6 +11,7 @@ from __future__ import annotations
 from abc import ABC, abstractmethod
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -115,6 +116,8 @@ class Case(ABC):
     variants: Mapping[str, Mapping[str, Any]] = {}
     validation_matrix: tuple[Mapping[str, Any], ...] = ({},)
     spec: CaseSpec = CaseSpec()
+    # the case's folder under cases/catalogue/, set when the registry discovers it
+    folder: Path | None = None
 
     def matrix(self, tier: str) -> tuple[Mapping[str, Any], ...]:
         """The runs ``validate`` makes at this tier: the validation matrix (and, where a case

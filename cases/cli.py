@@ -537,8 +537,11 @@ HELP = {
     "site": "folder the HTML report is written to (--site: old name)",
     "cases": "only these cases",
     "no_report": "do not rebuild the HTML report at the end",
-    "thresholds": "experiment thresholds file (default cases/thresholds.json)",
-    "self_reference": "self-reference file (default reports/self_reference.json)",
+    "thresholds": "experiment thresholds file (default: every case folder's criteria.json)",
+    "self_reference": (
+        "self-reference file (default: every case folder's self_reference.json; --bless "
+        "writes each case into its own folder)"
+    ),
     "grid": "one axis of the grid: KEY=V1,V2,... (repeatable)",
     "name": "name of the study (its folder under trade-<tier>/)",
     ("show", "out"): "PNG file to write (default reports/setup/<case>.png)",

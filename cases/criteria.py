@@ -11,8 +11,8 @@ a bound with its direction (``max``: value <= bound, ``min``: value >= bound), w
 * ``derived``: a bound from the physics or the method, with its derivation in ``source``.
 * ``measured``: a bound set from a measured value (a multiple of it, or of the measured spread),
   the measurement named in ``source`` (most of them are the bands of the unit tests).
-* ``project``: an acceptance bound of the regression gate (``cases/thresholds.json``), read from
-  that file so that the two never disagree.
+* ``project``: an acceptance bound of the regression gate (the ``criteria.json`` of its case
+  folder), read from that file so that the two never disagree.
 
 Runs that are *expected to fail* a criterion (the traditional density-diffusion baselines that
 the paper's §4.1 shows failing) are declared in :data:`EXPECTED_FAILURES` with the reason.
@@ -303,13 +303,13 @@ EXPECTED_FAILURES: tuple[ExpectedFailure, ...] = (
         "the free planar wedge (the cross-check of the 1-DOF model) strikes the floor instead "
         "of the plastic stop; the impact's water-hammer pressure, of order rho_w c0 U, is an "
         "artefact of weak compressibility that grows with c0 (docs/physics.md §5.2); measured "
-        "4.0 % at the smoke tier, the value blessed in reports/self_reference.json",
+        "4.0 % at the smoke tier, the value blessed in its case folder's self_reference.json",
     ),
 )
 
 
 def project_criteria(thresholds: Mapping[str, Any]) -> list[Criterion]:
-    """The gate's acceptance bounds (cases/thresholds.json) as criteria."""
+    """The gate's acceptance bounds (the criteria.json of each case folder) as criteria."""
     out = []
     for key, entry in thresholds.items():
         if key.startswith("_"):
@@ -325,7 +325,7 @@ def project_criteria(thresholds: Mapping[str, Any]) -> list[Criterion]:
                             side,
                             float(bound[side]),
                             "project",
-                            f"cases/thresholds.json ({key}): an acceptance bound of the "
+                            f"{key} (criteria.json of its case folder): an acceptance bound of the "
                             "regression gate",
                             tiers=(tier,),
                             variant=variant,

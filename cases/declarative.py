@@ -1709,7 +1709,8 @@ def discover(directory: str | Path) -> list[DeclarativeCase]:
         case = load_case_file(path)
         if case.name in cases:
             raise CaseFileError(
-                f"{path}: name {case.name!r} is already used by {cases[case.name].definition.source}"
+                f"{path}: name {case.name!r} is already used by "
+                f"{cases[case.name].definition.source}"
             )
         cases[case.name] = case
     return list(cases.values())

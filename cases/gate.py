@@ -2,16 +2,19 @@
 
 Two kinds of expectation, both keyed ``"case|tier|variant"``:
 
-* **Self-references** (``reports/self_reference.json``): the status and every metric of a
-  blessed smoke run, each with a tolerance. They detect *any* change beyond the tolerance, in
-  either direction, because at the smoke tier a change means the numerics changed; they move
-  only through an explicit :func:`bless`.
-* **Experiment thresholds** (``cases/thresholds.json``): acceptance bounds a metric must stay
+* **Self-references** (``self_reference.json`` of each case folder, :data:`SELF_REFERENCE_FILE`):
+  the status and every metric of a blessed smoke run, each with a tolerance. They detect *any*
+  change beyond the tolerance, in either direction, because at the smoke tier a change means
+  the numerics changed; they move only through an explicit :func:`bless`.
+* **Experiment thresholds** (``criteria.json`` of each case folder, :data:`CRITERIA_FILE`):
+  acceptance bounds a metric must stay
   below (``max``) or above (``min``), e.g. the project's 1 % settling criterion. The variant
   part of the key may be ``*``; any of the three parts may be, so one entry covers a family.
 
 :func:`check` turns both into a :class:`GateReport`; :func:`main_check` is the CLI's
-``landslide-vv check``.
+``landslide-vv check``. Either file may also be given as one JSON file holding the entries
+of several cases (``--self-reference FILE``, ``--thresholds FILE``); the default is the catalogue
+folder, whose per-case files are read as one mapping and blessed back into their own folders.
 """
 
 from __future__ import annotations
@@ -27,19 +30,21 @@ import tempfile
 from collections.abc import Collection, Iterable, Mapping
 from contextlib import closing
 from dataclasses import dataclass, field, replace
-from importlib import resources
 from pathlib import Path
 from typing import Any, TextIO
 
 from cases.convergence import band_verdict
 from cases.harness import DEFAULT_RUNS
-from cases.registry import CATALOGUE
+from cases.registry import CATALOGUE, CATALOGUE_DIR, case_folder_name
 from reports import store
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 # package data of the reports package (its folder in a checkout)
-DEFAULT_SELF_REFERENCE = Path(str(resources.files("reports"))) / "self_reference.json"
-DEFAULT_THRESHOLDS = Path(__file__).resolve().parent / "thresholds.json"
+SELF_REFERENCE_FILE = "self_reference.json"
+CRITERIA_FILE = "criteria.json"
+# the catalogue folder: the gate reads (and blesses) each case folder's own file
+DEFAULT_SELF_REFERENCE = CATALOGUE_DIR
+DEFAULT_THRESHOLDS = CATALOGUE_DIR
 
 DEFAULT_REL_TOL = 1e-6
 DEFAULT_ABS_TOL = 1e-9
@@ -174,14 +179,38 @@ def _load_json(path: Path) -> Any:
         raise ValueError(f"{path}: not valid JSON ({err})") from None
 
 
+def _load_book(path: Path, filename: str, validate: Any) -> dict[str, Any]:
+    """One JSON file, or (``path`` a folder) every ``<case folder>/<filename>`` merged; an entry
+    must belong to the case of the folder that holds it. Bookkeeping keys (``_...``) of the
+    per-case files merge as dictionaries."""
+    if not path.is_dir():
+        return validate(_load_json(path), str(path))
+    merged: dict[str, Any] = {}
+    for file in sorted(path.glob(f"*/{filename}")):
+        data = validate(_load_json(file), str(file))
+        for key, value in data.items():
+            if key.startswith("_"):
+                merged[key] = {**merged.get(key, {}), **value} if isinstance(value, dict) else value
+                continue
+            case = _split_key(key, str(file))[0]
+            if case_folder_name(case) != file.parent.name:
+                raise ValueError(
+                    f"{file}: entry {key!r} belongs to case {case!r}, whose folder is "
+                    f"{case_folder_name(case)}/, not {file.parent.name}/"
+                )
+            merged[key] = value
+    return merged
+
+
 def load_thresholds(path: str | Path = DEFAULT_THRESHOLDS) -> dict[str, Any]:
-    """The validated thresholds file."""
-    return validate_thresholds(_load_json(Path(path)), str(path))
+    """The validated thresholds: one file, or every case folder's ``criteria.json``."""
+    return _load_book(Path(path), CRITERIA_FILE, validate_thresholds)
 
 
 def load_self_reference(path: str | Path = DEFAULT_SELF_REFERENCE) -> dict[str, Any]:
-    """The validated self-reference file (``FileNotFoundError`` if it was never blessed)."""
-    return validate_self_reference(_load_json(Path(path)), str(path))
+    """The validated self-references: one file (``FileNotFoundError`` if it was never blessed),
+    or every case folder's ``self_reference.json``."""
+    return _load_book(Path(path), SELF_REFERENCE_FILE, validate_self_reference)
 
 
 def _write_json_atomic(path: Path, payload: Mapping[str, Any]) -> None:
@@ -290,7 +319,8 @@ def bless(
         doc[run_key(run)] = entry
     blessed = dict(old.get("_blessed", {}))
     # one record per blessing scope, so a partial bless keeps the record of the full one
-    blessed[tier if cases is None else f"{tier}:{','.join(sorted(cases))}"] = {
+    scope = tier if cases is None else f"{tier}:{','.join(sorted(cases))}"
+    blessed[scope] = {
         "utc": _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds"),
         "n_runs": len(runs),
         "git_commits": sorted({str(r.get("git_commit")) for r in runs}),
@@ -302,8 +332,31 @@ def bless(
     doc["_blessed"] = blessed
     doc["_note"] = SELF_REFERENCE_NOTE
     validate_self_reference(doc, str(path))
-    _write_json_atomic(path, doc)
+    if path.is_dir():
+        touched = {_split_key(k, str(path))[0] for k in {*old, *doc} if not k.startswith("_")}
+        _write_per_case(path, doc, touched if cases is None else touched & set(cases), scope)
+    else:
+        _write_json_atomic(path, doc)
     return doc
+
+
+def _write_per_case(
+    root: Path, doc: Mapping[str, Any], blessed_cases: set[str], scope: str
+) -> None:
+    """Each blessed case's entries into its own folder's file, with the blessing record of
+    ``scope`` counting that case's runs (its earlier records are kept)."""
+    missing = sorted(c for c in blessed_cases if not (root / case_folder_name(c)).is_dir())
+    if missing:
+        raise ValueError(f"bless: no case folder under {root} for {', '.join(missing)}")
+    for case in sorted(blessed_cases):
+        file = root / case_folder_name(case) / SELF_REFERENCE_FILE
+        previous = load_self_reference(file) if file.exists() else {}
+        entries = {
+            k: v for k, v in doc.items() if not k.startswith("_") and k.startswith(f"{case}|")
+        }
+        record = {**doc["_blessed"][scope], "n_runs": len(entries)}
+        own = {**previous.get("_blessed", {}), scope: record}
+        _write_json_atomic(file, {**entries, "_blessed": own, "_note": SELF_REFERENCE_NOTE})
 
 
 # Check ------------------------------------------------------------------------------------

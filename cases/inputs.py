@@ -3,10 +3,11 @@
 A result is reused only when every input it was made from is unchanged, so the digest covers:
 
 * ``solver``: every ``solver/*.py`` source (as ``harness.solver_fingerprint``);
-* ``cases``: every ``cases/**/*.py`` module and every file in ``cases/catalogue/`` (case
+* ``cases``: every ``cases/**/*.py`` module and every file under ``cases/catalogue/`` (case
   modules, probes, metrics, references, geometry helpers, TOML cases, exact-solution CSVs),
   except the modules in :data:`DRIVER_MODULES`, which drive runs or judge their results and are
-  never imported by a case's ``build``, ``observers`` or ``evaluate`` (a test checks that);
+  never imported by a case's ``build``, ``observers`` or ``evaluate`` (a test checks that), and
+  the :data:`CASE_FOLDER_JUDGES` of each case folder;
 * ``reference_data``: the bytes and relative path of every file under the reference-data folder
   (``cases.references.reference_root``);
 * ``case_file``: for a case declared in TOML, the bytes of the case file and of every reference
@@ -35,6 +36,9 @@ CASES_ROOT = Path(__file__).resolve().parent
 # cases/ modules that only drive runs (the CLI) or judge or describe finished results (the
 # gate, the acceptance criteria, the deviations); editing them changes no result.json.
 DRIVER_MODULES = frozenset({"cli.py", "gate.py", "criteria.py", "deviations.py", "__main__.py"})
+# files of a case folder that judge or show finished results (the gate's self-references and
+# acceptance bounds, the report section); blessing or editing them changes no result.json.
+CASE_FOLDER_JUDGES = frozenset({"self_reference.json", "criteria.json", "report.py"})
 VERSIONED_PACKAGES = ("numpy", "numba", "llvmlite", "scipy", "pandas", "scikit-fem")
 
 
@@ -52,18 +56,17 @@ def _digest_files(root: Path, paths: Iterable[Path]) -> str:
 def cases_files(root: Path | None = None) -> list[Path]:
     """The ``cases`` files a result may depend on (see the module docstring)."""
     root = CASES_ROOT if root is None else Path(root)
-    modules = [
-        p
-        for p in root.rglob("*.py")
-        if "__pycache__" not in p.parts and not (p.parent == root and p.name in DRIVER_MODULES)
-    ]
     catalogue = root / "catalogue"
-    data = [
+    files = [
         p
-        for p in (catalogue.iterdir() if catalogue.is_dir() else ())
-        if p.is_file() and p.suffix not in (".py", ".pyc")
+        for p in root.rglob("*")
+        if p.is_file()
+        and "__pycache__" not in p.parts
+        and (p.suffix == ".py" or catalogue in p.parents)
+        and not (p.parent == root and p.name in DRIVER_MODULES)
+        and not (p.parent.parent == catalogue and p.name in CASE_FOLDER_JUDGES)
     ]
-    return sorted({*modules, *data})
+    return sorted(files)
 
 
 def cases_digest(root: Path | None = None) -> str:

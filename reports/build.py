@@ -4,37 +4,39 @@ from __future__ import annotations
 
 import datetime as _dt
 import html
+import importlib
 import json
 import os
 import tempfile
 from collections import defaultdict
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
 from cases import deviations
+from cases.registry import CATALOGUE
 from reports.figures import (
-    channel_flows,
     convergence,
-    granular_slides,
-    heinrich_wedge,
     history,
     stability,
-    stratified_column,
     trade,
     verdicts,
 )
 from reports.figures.common import table
 from reports.store import default_history_path
 
-FIGURE_SECTIONS = {
-    "stratified-column": stratified_column.section,
-    "poiseuille": channel_flows.section,
-    "couette": channel_flows.section,
-    "tajnesaei-dry": granular_slides.section,
-    "grilli-submerged": granular_slides.section,
-    "viroulet-subaerial": granular_slides.section,
-    "heinrich-wedge": heinrich_wedge.section,
-}
+
+def _figure_sections() -> dict[str, Callable[[list[dict[str, Any]]], str]]:
+    """Case name -> the ``section`` of its folder's ``report.py`` (cases without one get the
+    summary table)."""
+    return {
+        name: importlib.import_module(f"cases.catalogue.{case.folder.name}.report").section
+        for name, case in CATALOGUE.items()
+        if case.folder is not None and (case.folder / "report.py").is_file()
+    }
+
+
+FIGURE_SECTIONS = _figure_sections()
 TIER_ORDER = ("smoke", "standard", "paper", "long")
 # key metrics of the summary table besides the column's probe errors
 SUMMARY_METRICS = (

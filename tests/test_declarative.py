@@ -14,6 +14,7 @@ from cases.case import CaseError
 from cases.declarative import CaseFileError, discover, load_case_file
 from cases.harness import run_case
 from cases.references import ReferenceDataError
+from cases.registry import discover as discover_case_folders
 from solver.config import Granular, Physics
 from solver.pore_pressure import hydrostatic_pore_density
 from solver.rigid import ConstrainedSlide, PlanarContact, body_particles
@@ -23,9 +24,9 @@ DATA = Path(__file__).parent / "data" / "toml_case"
 CASE_FILE = DATA / "water_column.toml"
 GRANULAR_FILE = DATA / "submerged_layer.toml"
 CATALOGUE = Path(__file__).resolve().parent.parent / "cases" / "catalogue"
-TANK_FILE = CATALOGUE / "hydrostatic_tank.toml"
-RIGID_FILE = CATALOGUE / "rigid_block_incline.toml"
-RIGID_CSV = CATALOGUE / "rigid_block_incline_exact.csv"
+TANK_FILE = CATALOGUE / "hydrostatic_tank" / "case.toml"
+RIGID_FILE = CATALOGUE / "rigid_block_incline" / "case.toml"
+RIGID_CSV = CATALOGUE / "rigid_block_incline" / "rigid_block_incline_exact.csv"
 # the incline of RIGID_FILE: bed along (4, -3) / 5, mu = 1/4, so a = 9.81 (0.6 - 0.2)
 SLOPE_T, SLOPE_N = np.array([0.8, -0.6]), np.array([0.6, 0.8])
 BLOCK_A = 9.81 * 0.4
@@ -180,7 +181,7 @@ def test_water_column_smoke_run_scores_against_the_csv_reference(column, tmp_pat
 
 
 def test_builtin_hydrostatic_tank_stays_at_its_exact_state(tank, tmp_path):
-    assert "hydrostatic-tank" in [c.name for c in discover(CATALOGUE)]
+    assert "hydrostatic-tank" in discover_case_folders(CATALOGUE)
     res = run_case(tank, tank.resolve("smoke"), tmp_path, tier="smoke", progress=False)
     assert res["status"] == "ok"
     m = res["metrics"]
@@ -359,7 +360,7 @@ def test_fluid_around_a_body_is_cut_out_and_bodies_must_not_overlap(block, tmp_p
 
 
 def test_rigid_block_smoke_run_follows_the_exact_slide(block, tmp_path):
-    assert "rigid-block-incline" in [c.name for c in discover(CATALOGUE)]
+    assert "rigid-block-incline" in discover_case_folders(CATALOGUE)
     # Bounds (m, m/s). Slide: RK4 integrates the uniform acceleration exactly
     # (tests/test_rigid_motion.py), so only round-off accumulates over the N = 200 steps, at
     # most N eps |s| = 200 x 2.2e-16 x 1.96 m = 9e-14 m (speed: 1.7e-13 m/s); bound 1e-12

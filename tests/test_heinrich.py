@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from cases.case import CaseError
-from cases.catalogue.heinrich_wedge import HeinrichWedge, dry_slide
+from cases.catalogue.heinrich_wedge.case import HeinrichWedge, dry_slide
 from cases.registry import CATALOGUE
 from solver.simulation import simulate
 

@@ -31,8 +31,8 @@ from cases.cli import main
 from cases.registry import get_case
 
 REPO = Path(__file__).resolve().parent.parent
-RIGID = REPO / "cases" / "catalogue" / "rigid_block_incline.toml"
-RIGID_CSV = REPO / "cases" / "catalogue" / "rigid_block_incline_exact.csv"
+RIGID = REPO / "cases" / "catalogue" / "rigid_block_incline" / "case.toml"
+RIGID_CSV = RIGID.parent / "rigid_block_incline_exact.csv"
 CLI = [sys.executable, "-m", "cases.cli"]
 BLOCK = "polygon = [[0.4, 2.7], [0.72, 2.46], [0.84, 2.62], [0.52, 2.86]]"
 

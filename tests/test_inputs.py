@@ -69,7 +69,13 @@ def test_a_rerun_with_unchanged_inputs_is_reused_and_says_so(tmp_path, cases_cop
         (lambda c, d: _append(c / "metrics.py", "\n# edited\n"), "cases"),
         (lambda c, d: _append(c / "probes.py", "\n# edited\n"), "cases"),
         (lambda c, d: _append(c / "catalogue" / "channel_flows.py", "\n# edited\n"), "cases"),
-        (lambda c, d: _append(c / "catalogue" / "rigid_block_incline_exact.csv", "\n"), "cases"),
+        (lambda c, d: _append(c / "catalogue" / "poiseuille" / "case.py", "\n# e\n"), "cases"),
+        (
+            lambda c, d: _append(
+                c / "catalogue" / "rigid_block_incline" / "rigid_block_incline_exact.csv", "\n"
+            ),
+            "cases",
+        ),
         (
             lambda c, d: _append(
                 d / "grilli2017" / "slide_profiles" / "slide_profile_t0.17s.csv", "\n"
@@ -77,7 +83,14 @@ def test_a_rerun_with_unchanged_inputs_is_reused_and_says_so(tmp_path, cases_cop
             "reference_data",
         ),
     ],
-    ids=["metrics.py", "probes.py", "case-module", "catalogue-csv", "reference-csv"],
+    ids=[
+        "metrics.py",
+        "probes.py",
+        "shared-module",
+        "case-folder",
+        "catalogue-csv",
+        "reference-csv",
+    ],
 )
 def test_an_edited_input_recomputes_the_next_run(tmp_path, cases_copy, data_copy, edit, group):
     case = get_case("poiseuille")
@@ -98,6 +111,11 @@ def test_a_driver_module_edit_recomputes_nothing(tmp_path, cases_copy, data_copy
     _run(case, out)
     _append(cases_copy / "cli.py", "\n# edited\n")
     _append(cases_copy / "gate.py", "\n# edited\n")
+    # what judges or shows results in a case folder: blessing or a new bound reruns nothing
+    folder = cases_copy / "catalogue" / "poiseuille"
+    _append(folder / "self_reference.json", "\n")
+    _append(folder / "report.py", "\n")
+    (folder / "criteria.json").write_text("{}\n")
     assert _reused(case, out)
 
 
@@ -114,8 +132,8 @@ def test_driver_modules_are_not_reached_from_the_cases():
 
 
 def test_a_case_file_and_the_csv_it_reads_are_inputs(tmp_path, cases_copy, data_copy):
-    src = REPO / "cases" / "catalogue"
-    shutil.copy(src / "rigid_block_incline.toml", tmp_path / "block.toml")
+    src = REPO / "cases" / "catalogue" / "rigid_block_incline"
+    shutil.copy(src / "case.toml", tmp_path / "block.toml")
     shutil.copy(src / "rigid_block_incline_exact.csv", tmp_path / "rigid_block_incline_exact.csv")
     case = load_case_file(tmp_path / "block.toml")
     params = case.resolve("smoke")

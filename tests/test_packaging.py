@@ -23,12 +23,13 @@ def test_wheel_holds_reference_data_self_references_recorded_runs_and_commit(tmp
     expected = {
         "reference_data/PROVENANCE.md",
         "reference_data/grilli2017/slide_profiles/slide_profile_t0.17s.csv",
-        "reports/self_reference.json",
+        "cases/catalogue/stratified_column/self_reference.json",
+        "cases/catalogue/stratified_column/criteria.json",
+        "cases/catalogue/hydrostatic_tank/case.toml",
         "reports/recorded/grilli-submerged/paper/viscous_integrator=rkl2/result.json",
         "reports/recorded/grilli-submerged/paper/viscous_integrator=rkl2/profiles.csv",
         "reports/recorded/grilli-submerged/trade-standard/default/trade.json",
-        "cases/thresholds.json",
-        "cases/catalogue/rigid_block_incline_exact.csv",
+        "cases/catalogue/rigid_block_incline/rigid_block_incline_exact.csv",
         "cases/BUILD_COMMIT",
         "cases/__main__.py",
     }

@@ -276,7 +276,7 @@ def test_the_lubricating_film_restores_archimedes_on_the_wedge_at_rest():
     normal = (1275, 1275) N/m (measured 1.9 % low, bound 5 %). What is left (measured 17 %,
     bound 20 %) is the Eq. 36 load of the other two faces at this resolution: the vertical face
     takes 1058 of its 1275 N/m, its corners having a quarter of their fluid neighbours."""
-    from cases.catalogue.heinrich_wedge import HeinrichWedge
+    from cases.catalogue.heinrich_wedge.case import HeinrichWedge
     from solver.integrator import RK4Integrator
 
     case = HeinrichWedge()

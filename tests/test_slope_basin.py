@@ -8,7 +8,7 @@ import pytest
 from scipy.integrate import quad
 
 from cases.case import CaseError
-from cases.catalogue.slope_basin import PROBES, SlopeBasin
+from cases.catalogue.slope_basin.case import PROBES, SlopeBasin
 from cases.harness import run_case
 from solver.geometry import Wall, build_ghosts, lattice_points, signed_distance
 from solver.simulation import ParticleView

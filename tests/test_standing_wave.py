@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from cases.catalogue.standing_wave import StandingWave, zero_crossing_frequency
+from cases.catalogue.standing_wave.case import StandingWave, zero_crossing_frequency
 from cases.harness import run_case
 
 
@@ -28,7 +28,7 @@ def test_smoke_wave_frequency_and_gauge(tmp_path):
 
 
 def test_damped_cosine_fit_recovers_frequency_decay_and_offset_at_any_phase():
-    from cases.catalogue.standing_wave import fit_damped_cosine
+    from cases.catalogue.standing_wave.case import fit_damped_cosine
 
     t = np.linspace(0, 4, 401)
     for phase in (0.0, -0.5 * math.pi, 2.0):

@@ -1,4 +1,5 @@
-"""The paper's three granular landslides: Tajnesaei dry, Grilli submerged, Viroulet sub-aerial.
+"""The shared set-up of the paper's three granular landslides (folders ``tajnesaei_dry/``,
+``grilli_submerged/``, ``viroulet_subaerial/``).
 
 All three share one geometry (SPEC §5.3-5.5): a straight slope ``y = y_A - tan(theta) x`` meets a
 flat floor at the toe; the slide is the right triangle A (gate foot, on the slope), C (above A)
@@ -22,19 +23,13 @@ import pandas as pd
 from matplotlib.path import Path
 
 from cases.case import (
-    WCSPH_VALIDITY,
     Case,
     CaseError,
     CaseOutput,
-    CaseSpec,
-    StabilityStudy,
-    Tier,
-    TradeStudy,
     numerics_from,
 )
 from cases.metrics import profile_errors, run_health_metrics
 from cases.probes import SlideProfiles, Snapshots, WaveGauges
-from cases.references import ReferenceDataError, grilli_profiles
 from solver.config import Granular, Phase, Physics
 from solver.effective_viscosity import smoothed_density
 from solver.geometry import Wall, aligned_origin, build_ghosts, far_from, lattice_points
@@ -50,17 +45,17 @@ WATER, GRAINS = 0, 1
 # sub-aerial slides sweep the same caps from 2x coarser to their smoke dx. Short runs: the
 # instabilities the grids look for show within tens of steps, and the Grilli metric needs the
 # 0.17 s profile.
-_CAP_X_DX_SUBMERGED = {
+CAP_X_DX_SUBMERGED = {
     "eta_max": ["10", "1000", "100000"],
     "dx": ["0.016", "0.008"],
     "viscous_integrator": ["rkl2"],
 }
-_CFL_RKL2 = {"cfl": ["0.5", "1.25", "2.5", "3.0"], "viscous_integrator": ["rkl2"]}
+CFL_RKL2 = {"cfl": ["0.5", "1.25", "2.5", "3.0"], "viscous_integrator": ["rkl2"]}
 # Trade study (SPEC §4.2, §5.6; issue "Speed"): the viscosity cap and the viscous integrator at
 # two resolutions, to 0.32 s so that the explicit points at 4 mm stay affordable. The reference
 # is the finest explicit run at the largest cap, the closest to the uncapped rheology with the
 # reference integrator.
-_CAP_X_INTEGRATOR = {
+CAP_X_INTEGRATOR = {
     "dx": (0.008, 0.004),
     "grid": {"eta_max": ["100.0", "1000.0", "10000.0"], "viscous_integrator": ["rkl2", "explicit"]},
     "reference": {"viscous_integrator": "explicit", "eta_max": "1000.0"},
@@ -413,209 +408,3 @@ class GranularSlide(Case):
                 1, sum(limiters.values())
             )
         return CaseOutput(metrics=metrics, tables=tables, reference=reference, notes=notes)
-
-
-class TajnesaeiDry(GranularSlide):
-    name = "tajnesaei-dry"
-    title = "Tajnesaei et al. (2018) dry granular slide on a 45 deg ramp (docs/physics.md §5.3)"
-    regime = "dry"
-    reference_note = (
-        "No experimental data: the Tajnesaei/Pilvar profiles were not found; the comparison "
-        "is qualitative (paper Figs. 10-11)."
-    )
-    # [T] = t / sqrt(h0/g), h0 = 0.06 m: [T] = 1, 2, 3
-    profile_times = (0.0782, 0.1564, 0.2347)
-    snapshot_times = (0.0, 0.0782, 0.1564, 0.2347)
-    # free-slip ghosts leave the base to the friction boundary alone (SPEC §2.5, §6.8); the
-    # no-slip base lets the mu(I) stress act on the ramp and floor (docs/physics.md §2.3 option)
-    validation_matrix = ({}, {"viscous_wall": "no_slip"})
-    # No data: the accuracy bound is the WCSPH validity (the default smoke point: 0.15 %).
-    spec = CaseSpec(
-        stability=StabilityStudy(
-            accuracy=WCSPH_VALIDITY,
-            base_sets={"t_end": "0.1"},
-            grids={
-                "cfl": {
-                    "cfl": ["0.5", "1.25", "2.0", "2.5", "3.0"],
-                    "viscous_integrator": ["rkl2"],
-                },
-                "c0": {"c0": ["10", "20", "40", "80"]},
-                "eta_max_x_m": {
-                    "eta_max": ["10", "1000", "100000"],
-                    "m": ["1", "100", "10000"],
-                    "viscous_integrator": ["rkl2"],
-                },
-                "eta_max_x_dx": {
-                    "eta_max": ["10", "1000", "100000"],
-                    "dx": ["0.008", "0.004", "0.002"],
-                    "viscous_integrator": ["rkl2"],
-                },
-            },
-        ),
-    )
-    tiers = {
-        "smoke": Tier(
-            0.004, 0.25, "dx = 4 mm (15 rows), eta_max = 10 Pa s: a minute", {"eta_max": 10.0}
-        ),
-        "standard": Tier(0.002, 0.45, "dx = 2 mm, eta_max = 100 Pa s", {"eta_max": 100.0}),
-        "paper": Tier(0.001, 0.45, "the paper's dx = 1 mm (about 4,500 particles)"),
-    }
-
-    def default_parameters(self) -> dict[str, Any]:
-        return {
-            **self.common_parameters(),
-            "dx": 0.002,
-            "t_end": 0.45,
-            "slope_deg": 45.0,
-            "gate_foot_y": 0.06,
-            "pile_height": 0.06,
-            "slope_top_y": 0.13,
-            "x_end": 0.55,
-            "end_wall": False,
-            "tank_top_y": 0.2,
-            "water_depth": 0.0,
-            "rho_bulk": 1500.0,
-            "d_s": 0.8e-3,
-            "les": False,
-            "profile_x": (-0.07, 0.55),
-        }
-
-
-class GrilliSubmerged(GranularSlide):
-    name = "grilli-submerged"
-    title = "Grilli et al. (2017) submerged granular slide on a 35 deg slope (docs/physics.md §5.4)"
-    regime = "submerged"
-    gauges = {"G1": 0.6, "G2": 1.6, "G3": 2.6, "G4": 3.6}
-    profile_times = (0.0, 0.02, 0.17, 0.32, 0.47, 0.62)
-    snapshot_times = (0.02, 0.17, 0.47, 0.62)
-    reference_note = "Digitised Grilli et al. (2017) slide profiles (reference_data/grilli2017)."
-    # Accuracy bound: NRMSE_range 0.153 at 0.17 s with the default settings at the smoke tier,
-    # to 0.2 s (0.118-0.20 over the smoke sensitivity set of the report); 0.25 sits above that
-    # spread. The trade study runs in the tank cut at 1.2 m (the slide and its near wave are
-    # unaffected by the end wall by 0.32 s: the wave reaches it at about 0.5 s).
-    spec = CaseSpec(
-        stability=StabilityStudy(
-            accuracy=("nrmse_range_t0.17", 0.25, "profile NRMSE_range at 0.17 s (data)"),
-            base_sets={"t_end": "0.2"},
-            grids={
-                "cfl": _CFL_RKL2,
-                "c0": {"c0": ["10", "20", "40", "80"]},
-                "eta_max_x_dx": _CAP_X_DX_SUBMERGED,
-                "m": {"m": ["1", "100", "10000"], "viscous_integrator": ["rkl2"]},
-            },
-        ),
-        trade=TradeStudy(**_CAP_X_INTEGRATOR, sets={"x_end": "1.2", "t_end": "0.32"}),
-        # the errors a trade study (cases.trade) records against cost
-        trade_metrics=(
-            "nrmse_range_t0.17",
-            "nrmse_range_t0.17_shift0.12",
-            "nrmse_range_t0.32",
-            "nrmse_range_t0.47",
-        ),
-    )
-    tiers = {
-        "smoke": Tier(
-            0.008,
-            0.74,
-            "dx = 8 mm, tank cut at 1.5 m, eta_max = 100 Pa s: minutes",
-            {"eta_max": 100.0, "x_end": 1.5},
-        ),
-        "standard": Tier(
-            0.008, 0.74, "dx = 8 mm, tank cut at 2 m (profiles to 0.62 s)", {"x_end": 2.0}
-        ),
-        "paper": Tier(0.004, 0.74, "the paper's dx = 4 mm, full tank (about 118,000 particles)"),
-        "long": Tier(0.004, 10.0, "dx = 4 mm, gauges to 10 s"),
-    }
-
-    def default_parameters(self) -> dict[str, Any]:
-        return {
-            **self.common_parameters(),
-            "dx": 0.004,
-            "t_end": 0.74,
-            "slope_deg": math.degrees(math.atan(0.7002)),
-            "gate_foot_y": 0.196,
-            "pile_height": 0.092,
-            "slope_top_y": 0.40,
-            "x_end": 5.459,
-            "end_wall": True,
-            "tank_top_y": 0.45,
-            "water_depth": 0.33,
-            "rho_bulk": 1892.0,
-            "d_s": 4.0e-3,
-            "time_shift": 0.12,
-            "profile_x": (-0.16, 1.2),
-        }
-
-    # SPEC §5.4 "Extreme tests": one parameter at a time away from the smoke tier's defaults,
-    # so the report can say which choice moves the NRMSE and by how much (never per time).
-    sensitivity = (
-        {"eta_max": 1000.0},
-        {"m": 10.0},
-        {"m": 1000.0},
-        {"pore_pressure": "B"},
-        {"pore_pressure": "C"},
-        {"mu_w": 0.0},
-        {"mu_w": 0.3},
-        {"viscous_wall": "no_slip"},
-        {"viscous_integrator": "rkl2"},
-    )
-
-    def matrix(self, tier: str) -> tuple[Mapping[str, Any], ...]:
-        return (*self.validation_matrix, *(self.sensitivity if tier == "smoke" else ()))
-
-    def reference_profiles(self) -> dict[str, Any]:
-        try:
-            return grilli_profiles()
-        except ReferenceDataError as err:
-            raise CaseError(f"{self.name}: {err}") from err
-
-
-class VirouletSubaerial(GranularSlide):
-    name = "viroulet-subaerial"
-    title = "Viroulet et al. (2013, 2014) sub-aerial granular slide into water (SPEC §5.5)"
-    regime = "wetting"
-    gauges = {"G1": 0.45, "G2": 0.75, "G3": 1.05, "G4": 1.35}
-    profile_times = (0.0, 0.1, 0.2, 0.3, 0.4, 0.5)
-    snapshot_times = (0.21, 0.43, 0.52)
-    reference_note = (
-        "No experimental data: the Viroulet profiles and gauge records were not found; the "
-        "comparison is qualitative (paper Figs. 18-20)."
-    )
-    # No data: the accuracy bound is the WCSPH validity.
-    spec = CaseSpec(
-        stability=StabilityStudy(
-            accuracy=WCSPH_VALIDITY,
-            base_sets={"t_end": "0.2"},
-            grids={
-                "cfl": _CFL_RKL2,
-                "c0": {"c0": ["12.5", "25", "50", "100"]},
-                "eta_max_x_dx": _CAP_X_DX_SUBMERGED,
-            },
-        ),
-        trade=TradeStudy(**_CAP_X_INTEGRATOR, sets={"t_end": "0.3"}),
-    )
-    tiers = {
-        "smoke": Tier(0.008, 0.5, "dx = 8 mm, eta_max = 100 Pa s: minutes", {"eta_max": 100.0}),
-        "standard": Tier(0.008, 0.55, "dx = 8 mm, eta_max = 1e3 Pa s, profiles to 0.55 s"),
-        "paper": Tier(0.002, 0.55, "the paper's dx = 2 mm (about 76,000 particles)"),
-        "long": Tier(0.002, 5.0, "dx = 2 mm, gauges to 5 s"),
-    }
-
-    def default_parameters(self) -> dict[str, Any]:
-        return {
-            **self.common_parameters(),
-            "dx": 0.002,
-            "t_end": 0.55,
-            "c0": 25.0,
-            "slope_deg": 45.0,
-            "gate_foot_y": 0.148,
-            "pile_height": 0.11,
-            "slope_top_y": 0.40,
-            "x_end": 1.948,
-            "end_wall": True,
-            "tank_top_y": 0.45,
-            "water_depth": 0.148,
-            "rho_bulk": 1550.0,
-            "d_s": 1.5e-3,
-            "profile_x": (-0.12, 1.0),
-        }

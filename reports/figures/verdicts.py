@@ -179,7 +179,8 @@ def section(
     parts = [
         f"<p>{len(rows)} verdict(s): {links or 'none'}. Every criterion, its bound and its "
         "provenance live in <code>cases/criteria.py</code> (the gate's bounds in "
-        "<code>cases/thresholds.json</code>); margin is bound &minus; measured for an upper "
+        "each case folder's <code>criteria.json</code>); margin is bound &minus; measured for an "
+        "upper "
         "bound, measured &minus; bound for a lower one, negative when the bound is missed. "
         "Paper values are reported, not gated.</p>"
     ]

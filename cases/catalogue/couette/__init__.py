@@ -1,0 +1,1 @@
+"""The couette case: its definition, criteria, self-references and report section."""

@@ -1,0 +1,1 @@
+"""The grilli-submerged case: its definition, criteria, self-references and report section."""

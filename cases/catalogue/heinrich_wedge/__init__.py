@@ -1,0 +1,1 @@
+"""The heinrich-wedge case: its definition, criteria, self-references and report section."""

@@ -1,0 +1,1 @@
+"""The hydrostatic-tank case: its definition, criteria, self-references and report section."""

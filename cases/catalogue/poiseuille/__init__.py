@@ -1,0 +1,1 @@
+"""The poiseuille case: its definition, criteria, self-references and report section."""

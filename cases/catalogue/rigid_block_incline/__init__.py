@@ -1,0 +1,1 @@
+"""The rigid-block-incline case: its definition, criteria, self-references and report section."""

@@ -1,0 +1,1 @@
+"""The slope-basin case: its definition, criteria, self-references and report section."""

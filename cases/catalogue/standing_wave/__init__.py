@@ -1,0 +1,1 @@
+"""The standing-wave case: its definition, criteria, self-references and report section."""

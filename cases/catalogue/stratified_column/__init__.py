@@ -1,0 +1,1 @@
+"""The stratified-column case: its definition, criteria, self-references and report section."""

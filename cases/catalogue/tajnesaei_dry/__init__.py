@@ -1,0 +1,1 @@
+"""The tajnesaei-dry case: its definition, criteria, self-references and report section."""

@@ -1,0 +1,1 @@
+"""The taylor-green case: its definition, criteria, self-references and report section."""

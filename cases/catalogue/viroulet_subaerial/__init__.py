@@ -1,0 +1,1 @@
+"""The viroulet-subaerial case: its definition, criteria, self-references and report section."""
