@@ -104,6 +104,9 @@ class CaseSpec:
     stability: StabilityStudy = StabilityStudy()
     trade: TradeStudy | None = None
     trade_metrics: tuple[str, ...] = ()
+    # the folders of reference_data/ the case reads (their provenance in PROVENANCE.md there);
+    # data of the case alone lives in its own folder instead
+    reference_data: tuple[str, ...] = ()
 
 
 class Case(ABC):

@@ -257,6 +257,20 @@ def measure_spread(
     return dict(sorted(spread.items()))
 
 
+def _reproducible_spread(
+    results_a: Iterable[Mapping[str, Any]], results_b: Iterable[Mapping[str, Any]]
+) -> dict[str, float]:
+    """:func:`measure_spread`, refusing a metric that is NaN in one run only."""
+    spread = measure_spread(results_a, results_b)
+    unreproducible = sorted(m for m, s in spread.items() if not math.isfinite(s))
+    if unreproducible:
+        raise ValueError(
+            f"bless: NaN in only one of the two spread runs for "
+            f"{', '.join(unreproducible)}; cannot set a tolerance"
+        )
+    return spread
+
+
 def bless(
     conn_or_runs: sqlite3.Connection | Iterable[Mapping[str, Any]],
     path: str | Path = DEFAULT_SELF_REFERENCE,
@@ -289,14 +303,7 @@ def bless(
     if not runs:
         scope = f" of {', '.join(sorted(cases))}" if cases is not None else ""
         raise ValueError(f"bless: no {tier!r} results{scope} to bless")
-    spread = measure_spread(*spread_from) if spread_from is not None else None
-    if spread is not None:
-        unreproducible = sorted(m for m, s in spread.items() if not math.isfinite(s))
-        if unreproducible:
-            raise ValueError(
-                f"bless: NaN in only one of the two spread runs for "
-                f"{', '.join(unreproducible)}; cannot set a tolerance"
-            )
+    spread = _reproducible_spread(*spread_from) if spread_from is not None else None
     path = Path(path)
     old = load_self_reference(path) if path.exists() else {}
 

@@ -10,6 +10,7 @@ import pytest
 
 from cases import gate
 from cases.case import Case, CaseError
+from cases.references import reference_root
 from cases.registry import CATALOGUE, CATALOGUE_DIR, case_folder_name, discover
 from tests.test_gate import make_result
 
@@ -92,3 +93,13 @@ def test_bless_needs_the_case_folder(tmp_path: Path):
     root = _catalogue(tmp_path, "heinrich-wedge")
     with pytest.raises(ValueError, match="no case folder .* for stratified-column"):
         gate.bless([make_result()], root)
+
+
+def test_every_reference_data_pointer_names_a_folder_with_provenance():
+    root = reference_root()
+    provenance = (root / "PROVENANCE.md").read_text()
+    pointers = {d for case in CATALOGUE.values() for d in case.spec.reference_data}
+    # every folder of reference_data/ is some case's
+    assert pointers == {p.name for p in root.iterdir() if p.is_dir() and p.name != "__pycache__"}
+    for folder in pointers:
+        assert (root / folder).is_dir() and folder in provenance

@@ -345,51 +345,11 @@ class GranularSlide(Case):
         bed = self.bed(params)(profiles.x)
         for t, y in profiles.profiles.items():
             metrics[f"slide_area_rel_t{t:.4g}"] = float(np.trapezoid(y - bed, profiles.x) / area0)
-        extent = tables["slide_extent"]
-        if len(extent):
-            metrics["front_x_m_final"] = float(extent["front_x_m"].iloc[-1])
-            metrics["tail_x_m_final"] = float(extent["tail_x_m"].iloc[-1])
-            metrics["max_grain_speed_m_s"] = float(extent["max_speed_m_s"].max())
-            metrics["max_grain_speed_final_m_s"] = float(extent["max_speed_m_s"].iloc[-1])
-            # SPEC §5.3 "Final": the first time every grain is slower than 0.01 sqrt(g h0)
-            slow = extent["max_speed_m_s"] < 0.01 * math.sqrt(
-                params["gravity"] * params["pile_height"]
-            )
-            started = extent["t_s"] > 0.0
-            metrics["rest_time_s"] = (
-                float(extent["t_s"][slow & started].iloc[0]) if (slow & started).any() else math.nan
-            )
+        metrics.update(extent_metrics(tables["slide_extent"], params))
         refs = self.reference_profiles()
-        reference: dict[str, Any] = {"note": self.reference_note, "profiles": {}}
-        comparisons = []
-        for label, curve in refs.items():
-            t_exp = float(label.split("_")[0])
-            suffix = label[len(label.split("_")[0]) :]
-            for shift in sorted({0.0, float(params["time_shift"])}):
-                t_model = round(t_exp + shift, 10)
-                got = [t for t in profiles.profiles if abs(t - t_model) <= 1e-9]
-                if not got:
-                    continue
-                err = profile_errors((profiles.x, profiles.profiles[got[0]]), curve.x, curve.y)
-                tag = f"t{label.split('_')[0]}{suffix}" + (f"_shift{shift:g}" if shift else "")
-                metrics[f"nrmse_range_{tag}"] = err.nrmse_range
-                metrics[f"nrmse_max_{tag}"] = err.nrmse_max
-                metrics[f"rmse_m_{tag}"] = err.rmse_m
-                metrics[f"curve_dist_m_{tag}"] = err.curve_dist_m
-                comparisons.append(
-                    {
-                        "reference": label,
-                        "t_exp_s": t_exp,
-                        "t_model_s": t_model,
-                        "shift_s": shift,
-                        "nrmse_range": err.nrmse_range,
-                        "nrmse_max": err.nrmse_max,
-                        "rmse_m": err.rmse_m,
-                        "curve_dist_m": err.curve_dist_m,
-                        "n_points": err.n_points,
-                    }
-                )
-            reference["profiles"][label] = curve.provenance
+        scores, comparisons, provenance = compare_profiles(profiles, refs, params)
+        metrics.update(scores)
+        reference = {"note": self.reference_note, **provenance}
         if comparisons:
             tables["profile_errors"] = pd.DataFrame(comparisons)
         elif not refs:
@@ -408,3 +368,61 @@ class GranularSlide(Case):
                 1, sum(limiters.values())
             )
         return CaseOutput(metrics=metrics, tables=tables, reference=reference, notes=notes)
+
+
+def extent_metrics(extent: pd.DataFrame, params: Mapping[str, Any]) -> dict[str, float]:
+    """Front, tail, grain speeds and rest time from the slide-extent series."""
+    if not len(extent):
+        return {}
+    speed = extent["max_speed_m_s"]
+    # SPEC §5.3 "Final": the first time every grain is slower than 0.01 sqrt(g h0)
+    rest = (speed < 0.01 * math.sqrt(params["gravity"] * params["pile_height"])) & (
+        extent["t_s"] > 0.0
+    )
+    return {
+        "front_x_m_final": float(extent["front_x_m"].iloc[-1]),
+        "tail_x_m_final": float(extent["tail_x_m"].iloc[-1]),
+        "max_grain_speed_m_s": float(speed.max()),
+        "max_grain_speed_final_m_s": float(speed.iloc[-1]),
+        "rest_time_s": float(extent["t_s"][rest].iloc[0]) if rest.any() else math.nan,
+    }
+
+
+def compare_profiles(
+    profiles: SlideProfiles, refs: Mapping[str, Any], params: Mapping[str, Any]
+) -> tuple[dict[str, float], list[dict[str, Any]], dict[str, Any]]:
+    """Each digitised profile against the model's at its time, and at its time plus the
+    case's ``time_shift``: the error metrics, one table row per comparison, and the
+    provenance of each reference curve."""
+    metrics: dict[str, float] = {}
+    rows: list[dict[str, Any]] = []
+    provenance: dict[str, Any] = {}
+    for label, curve in refs.items():
+        t_text = label.split("_")[0]
+        t_exp, suffix = float(t_text), label[len(t_text) :]
+        for shift in sorted({0.0, float(params["time_shift"])}):
+            t_model = round(t_exp + shift, 10)
+            got = [t for t in profiles.profiles if abs(t - t_model) <= 1e-9]
+            if not got:
+                continue
+            err = profile_errors((profiles.x, profiles.profiles[got[0]]), curve.x, curve.y)
+            tag = f"t{t_text}{suffix}" + (f"_shift{shift:g}" if shift else "")
+            metrics[f"nrmse_range_{tag}"] = err.nrmse_range
+            metrics[f"nrmse_max_{tag}"] = err.nrmse_max
+            metrics[f"rmse_m_{tag}"] = err.rmse_m
+            metrics[f"curve_dist_m_{tag}"] = err.curve_dist_m
+            rows.append(
+                {
+                    "reference": label,
+                    "t_exp_s": t_exp,
+                    "t_model_s": t_model,
+                    "shift_s": shift,
+                    "nrmse_range": err.nrmse_range,
+                    "nrmse_max": err.nrmse_max,
+                    "rmse_m": err.rmse_m,
+                    "curve_dist_m": err.curve_dist_m,
+                    "n_points": err.n_points,
+                }
+            )
+        provenance[label] = curve.provenance
+    return metrics, rows, {"profiles": provenance}

@@ -35,6 +35,7 @@ class GrilliSubmerged(GranularSlide):
     # spread. The trade study runs in the tank cut at 1.2 m (the slide and its near wave are
     # unaffected by the end wall by 0.32 s: the wave reaches it at about 0.5 s).
     spec = CaseSpec(
+        reference_data=("grilli2017",),
         stability=StabilityStudy(
             accuracy=("nrmse_range_t0.17", 0.25, "profile NRMSE_range at 0.17 s (data)"),
             base_sets={"t_end": "0.2"},
