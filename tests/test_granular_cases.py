@@ -111,6 +111,13 @@ def test_grilli_short_run_writes_the_contract_metrics(tmp_path) -> None:
     m = result["metrics"]
     for key in ("nrmse_range_t0", "nrmse_max_t0", "rmse_m_t0", "curve_dist_m_t0"):
         assert key in m and np.isfinite(m[key])
+    # the definition-robust shape errors of the initial state, the floor of every later
+    # comparison: measured front error -0.4 mm and area ratio 0.980 at dx = 8 mm. The bounds
+    # are one lattice spacing (10 mm > dx, where the seeded front can sit) and 10 % in area
+    # (the lattice fills the triangle to within dx/2 of its 0.13 m slope face: about 6 %)
+    for key in ("nrmse_xrange_t0", "curve_nrmse_range_t0", "centroid_err_m_t0"):
+        assert key in m and np.isfinite(m[key])
+    assert abs(m["front_err_m_t0"]) < 0.01 and abs(m["area_ratio_t0"] - 1.0) < 0.1
     assert "nrmse_range_t0.02" in m
     # no shift asked, so no shifted metric; profiles after t_end are not compared
     assert not any(k.endswith("_shift0.12") for k in m)

@@ -15,7 +15,7 @@ of submerged grains hydrostatic too (§1.9b). Each case switches on only the phy
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -30,6 +30,7 @@ from cases.case import (
 )
 from cases.metrics import profile_errors, run_health_metrics
 from cases.probes import SlideProfiles, Snapshots, WaveGauges
+from cases.slide_shape import model_shape, reference_shape, shape_errors
 from solver.config import Granular, Phase, Physics
 from solver.effective_viscosity import smoothed_density
 from solver.geometry import Wall, aligned_origin, build_ghosts, far_from, lattice_points
@@ -347,7 +348,9 @@ class GranularSlide(Case):
             metrics[f"slide_area_rel_t{t:.4g}"] = float(np.trapezoid(y - bed, profiles.x) / area0)
         metrics.update(extent_metrics(tables["slide_extent"], params))
         refs = self.reference_profiles()
-        scores, comparisons, provenance = compare_profiles(profiles, refs, params)
+        scores, comparisons, provenance = compare_profiles(
+            profiles.x, profiles.profiles, refs, params, bed=self.bed(params)
+        )
         metrics.update(scores)
         reference = {"note": self.reference_note, **provenance}
         if comparisons:
@@ -389,11 +392,21 @@ def extent_metrics(extent: pd.DataFrame, params: Mapping[str, Any]) -> dict[str,
 
 
 def compare_profiles(
-    profiles: SlideProfiles, refs: Mapping[str, Any], params: Mapping[str, Any]
+    x: np.ndarray,
+    surfaces: Mapping[float, np.ndarray],
+    refs: Mapping[str, Any],
+    params: Mapping[str, Any],
+    *,
+    bed: Callable[[np.ndarray], np.ndarray],
 ) -> tuple[dict[str, float], list[dict[str, Any]], dict[str, Any]]:
-    """Each digitised profile against the model's at its time, and at its time plus the
-    case's ``time_shift``: the error metrics, one table row per comparison, and the
-    provenance of each reference curve."""
+    """Each digitised profile against the model's surface at its time (``surfaces``: time ->
+    surface height on ``x``), and at its time plus the case's ``time_shift``: the error
+    metrics, one table row per comparison, and the provenance of each reference curve.
+
+    Beside the paper's NRMSE (its normalisation unstated, so all four are given: RMSE over the
+    reference's y-range, its maximum, its x-range, and the curve distance over the y-range) come
+    the definition-robust shape errors of :mod:`cases.slide_shape`, with the front threshold
+    ``front_min_thickness``."""
     metrics: dict[str, float] = {}
     rows: list[dict[str, Any]] = []
     provenance: dict[str, Any] = {}
@@ -402,15 +415,28 @@ def compare_profiles(
         t_exp, suffix = float(t_text), label[len(t_text) :]
         for shift in sorted({0.0, float(params["time_shift"])}):
             t_model = round(t_exp + shift, 10)
-            got = [t for t in profiles.profiles if abs(t - t_model) <= 1e-9]
+            got = [t for t in surfaces if abs(t - t_model) <= 1e-9]
             if not got:
                 continue
-            err = profile_errors((profiles.x, profiles.profiles[got[0]]), curve.x, curve.y)
+            err = profile_errors((x, surfaces[got[0]]), curve.x, curve.y)
             tag = f"t{t_text}{suffix}" + (f"_shift{shift:g}" if shift else "")
             metrics[f"nrmse_range_{tag}"] = err.nrmse_range
             metrics[f"nrmse_max_{tag}"] = err.nrmse_max
             metrics[f"rmse_m_{tag}"] = err.rmse_m
             metrics[f"curve_dist_m_{tag}"] = err.curve_dist_m
+            metrics[f"nrmse_xrange_{tag}"] = err.rmse_m / float(np.ptp(curve.x))
+            metrics[f"curve_nrmse_range_{tag}"] = err.curve_dist_m / float(np.ptp(curve.y))
+            shape = shape_errors(
+                model_shape(
+                    x,
+                    surfaces[got[0]],
+                    bed,
+                    h_min=params["front_min_thickness"],
+                    x_range=(float(curve.x.min()), float(curve.x.max())),
+                ),
+                reference_shape(curve.x, curve.y, bed),
+            )
+            metrics.update({f"{name}_{tag}": value for name, value in shape.items()})
             rows.append(
                 {
                     "reference": label,
@@ -422,6 +448,7 @@ def compare_profiles(
                     "rmse_m": err.rmse_m,
                     "curve_dist_m": err.curve_dist_m,
                     "n_points": err.n_points,
+                    **shape,
                 }
             )
         provenance[label] = curve.provenance

@@ -13,7 +13,9 @@ from typing import Any
 import matplotlib.pyplot as plt
 import numpy as np
 
+from cases.catalogue.granular_slides import compare_profiles
 from cases.references import ReferenceDataError, grilli_profiles
+from cases.registry import get_case
 from reports.figures.common import load_table, number, svg, table
 
 # Paper Table (Qi et al. 2022, §4.4): NRMSE of the Grilli profiles at 0.17 s and 0.47 s.
@@ -118,6 +120,54 @@ def _extent_figure(run: dict[str, Any]) -> str:
     return svg(fig)
 
 
+def _shape_table(run: dict[str, Any]) -> str:
+    """The definition-robust errors first (front and curve distance in mm), then the four NRMSE
+    normalisations, per digitised time; recomputed from the run's profiles, so runs recorded
+    before these metrics existed are scored the same way."""
+    prof = load_table(run, "profiles")
+    try:
+        refs = grilli_profiles()
+    except ReferenceDataError:
+        return ""
+    if prof is None:
+        return ""
+    params = dict(run["parameters"])
+    # recorded before the threshold was a parameter: its default, one grain diameter
+    params.setdefault("front_min_thickness", params["d_s"])
+    surfaces = {float(c[3:-2]): prof[c].to_numpy() for c in prof.columns if c.startswith("y_t")}
+    case = get_case(run["case"])
+    _, rows, _ = compare_profiles(
+        prof["x_m"].to_numpy(), surfaces, refs, params, bed=case.bed(params)
+    )
+    out = []
+    for r in rows:
+        label = f"{r['reference']}" + (f" (+{r['shift_s']:g} s)" if r["shift_s"] else "")
+        out.append(
+            {
+                "data at t [s]": label,
+                "front error [mm]": 1e3 * r["front_err_m"],
+                "curve distance [mm]": 1e3 * r["curve_dist_m"],
+                "area ratio": r["area_ratio"],
+                "centroid error [mm]": 1e3 * r["centroid_err_m"],
+                "max thickness error [mm]": 1e3 * r["max_thickness_err_m"],
+                "RMSE / y-range": r["nrmse_range"],
+                "RMSE / y-max": r["nrmse_max"],
+                "RMSE / x-range": r["rmse_m"] / np.ptp(refs[r["reference"]].x),
+                "curve distance / y-range": r["curve_dist_m"] / np.ptp(refs[r["reference"]].y),
+                "note": "floor: the initial state" if r["t_model_s"] == 0.0 else "",
+            }
+        )
+    return (
+        f"<p>Shape of the slide against the data (dx = {run['dx']:g} m, {run['variant']}). "
+        "The paper does not state how its NRMSE is normalised, so the four readings stand side "
+        "by side; the front error (model minus data, negative: the model lags, front = where "
+        f"the slide is at least {1e3 * params['front_min_thickness']:g} mm thick) and the curve "
+        "distance are lengths that do not depend on that choice. The t = 0 row scores the "
+        "initial state against the digitised one: it is the floor of the comparison.</p>"
+        + table(out)
+    )
+
+
 def _nrmse_table(runs: list[dict[str, Any]]) -> str:
     rows = []
     paper = PAPER_GRILLI_NRMSE["present model (paper)"]
@@ -194,9 +244,12 @@ def section(runs: list[dict[str, Any]]) -> str:
         parts.append(_extent_figure(run))
         parts.append(_gauges_figure(run))
         parts.append(_field_figure(run))
-        errors = load_table(run, "profile_errors")
-        if errors is not None:
-            parts.append(table(errors.to_dict("records")))
+        if run["case"] == "grilli-submerged":
+            parts.append(_shape_table(run))
+        else:
+            errors = load_table(run, "profile_errors")
+            if errors is not None:
+                parts.append(table(errors.to_dict("records")))
     if plain and plain[0]["case"] == "grilli-submerged":
         parts.append("<p>NRMSE (range-normalised) beside the paper's reported values:</p>")
         parts.append(_nrmse_table(shown))

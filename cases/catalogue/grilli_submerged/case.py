@@ -84,6 +84,8 @@ class GrilliSubmerged(GranularSlide):
             "water_depth": 0.33,
             "rho_bulk": 1892.0,
             "d_s": 4.0e-3,
+            # the front is where the slide is at least one grain thick (cases.slide_shape)
+            "front_min_thickness": 4.0e-3,
             "time_shift": 0.12,
             "profile_x": (-0.16, 1.2),
         }

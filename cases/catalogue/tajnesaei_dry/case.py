@@ -76,6 +76,8 @@ class TajnesaeiDry(GranularSlide):
             "water_depth": 0.0,
             "rho_bulk": 1500.0,
             "d_s": 0.8e-3,
+            # the front is where the slide is at least one grain thick (cases.slide_shape)
+            "front_min_thickness": 0.8e-3,
             "les": False,
             "profile_x": (-0.07, 0.55),
         }

@@ -66,5 +66,7 @@ class VirouletSubaerial(GranularSlide):
             "water_depth": 0.148,
             "rho_bulk": 1550.0,
             "d_s": 1.5e-3,
+            # the front is where the slide is at least one grain thick (cases.slide_shape)
+            "front_min_thickness": 1.5e-3,
             "profile_x": (-0.12, 1.0),
         }
