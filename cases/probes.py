@@ -19,6 +19,12 @@ from solver.simulation import Observer, ParticleView
 ExactField = Callable[[np.ndarray], np.ndarray]
 
 
+def sample_times(t_end: float, dt: float) -> np.ndarray:
+    """``0, dt, ..., n dt`` with ``n = round(t_end / dt)``: the times a series is sampled at."""
+    n = int(round(t_end / dt))
+    return np.linspace(0.0, n * dt, n + 1)
+
+
 class PressureProbes(Observer):
     """Pressure at named points, at ``times``, with the identically sampled reference."""
 
