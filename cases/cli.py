@@ -599,7 +599,7 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="landslide-vv", description=__doc__)
     ap.add_argument("--version", action=_Version, help="print the version and commit, and exit")
     sub = ap.add_subparsers(dest="command", required=True)
-    case_file_help = "a TOML case file (schema: cases/declarative.py); repeatable"
+    case_file_help = "a TOML case file (schema: cases/schema.py); repeatable"
     ls = sub.add_parser("list", help="cases, tiers, particle counts and cost estimates")
     ls.add_argument("--case-file", action="append", default=[], metavar="PATH", help=case_file_help)
     ls.add_argument("--history", help="result store to read measured wall times from")

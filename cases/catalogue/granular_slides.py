@@ -25,6 +25,7 @@ from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
 from cases.metrics import profile_errors, run_health_metrics
 from cases.probes import SlideProfiles, Snapshots, WaveGauges
 from cases.references import ReferenceDataError, grilli_profiles
+from cases.scene_assembly import padded_bounds
 from solver.config import Granular, Phase, Physics
 from solver.effective_viscosity import smoothed_density
 from solver.geometry import Wall, aligned_origin, build_ghosts, far_from, lattice_points
@@ -227,16 +228,15 @@ class GranularSlide(Case):
         # The slide releases potential energy into motion against a dissipative rheology; the
         # energy check bounds growth of the total, which friction and shifting only lower.
         numerics = numerics_from(params)
-        lo = np.min(np.vstack([pts, ghosts.positions]), axis=0) - 6.0 * dx
-        hi = np.max(np.vstack([pts, ghosts.positions]), axis=0) + 6.0 * dx
-        x_max = params["x_end"] if not params["end_wall"] else float(hi[0])
-        top = max(float(hi[1]), params["slope_top_y"]) + 0.2
+        x0, x1, y0, y1 = padded_bounds(np.vstack([pts, ghosts.positions]), dx)
+        x_max = params["x_end"] if not params["end_wall"] else x1
+        top = max(y1, params["slope_top_y"]) + 0.2
         return Scene(
             pt,
             physics,
             numerics,
             walls,
-            (float(lo[0]), x_max, float(lo[1]), top),
+            (x0, x_max, y0, top),
             phases,
             name=self.name,
         )

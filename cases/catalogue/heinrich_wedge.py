@@ -22,8 +22,9 @@ import pandas as pd
 
 from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
 from cases.metrics import rmse, run_health_metrics
-from cases.probes import Snapshots, WaveGauges
+from cases.probes import Snapshots, WaveGauges, sample_times
 from cases.references import ReferenceDataError, load_reference_csv, reference_root
+from cases.scene_assembly import padded_bounds
 from solver.config import Phase, Physics
 from solver.geometry import Wall, aligned_origin, build_ghosts, lattice_points
 from solver.rigid import ConstrainedSlide, PlanarContact, RigidBodySpec
@@ -205,14 +206,13 @@ class HeinrichWedge(Case):
             les=bool(params["les"]),
             shifting="one_step" if params["shifting"] else "off",
         )
-        xy = np.column_stack([pt.x, pt.y])
-        lo, hi = xy.min(axis=0) - 6.0 * dx, xy.max(axis=0) + 6.0 * dx
+        x0, x1, y0, y1 = padded_bounds(np.column_stack([pt.x, pt.y]), dx)
         return Scene(
             pt,
             physics,
             numerics_from(params),
             walls,
-            (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1]) + 0.5),
+            (x0, x1, y0, y1 + 0.5),
             [Phase("water", rho_w, params["eta_water"])],
             name=self.name,
             bodies=[body],
@@ -221,8 +221,7 @@ class HeinrichWedge(Case):
     # Observers and metrics -------------------------------------------------------------------
     def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
         dx, d, t_end = params["dx"], params["depth"], params["t_end"]
-        n = int(round(t_end / params["output_dt"]))
-        every = np.linspace(0.0, n * params["output_dt"], n + 1)
+        every = sample_times(t_end, params["output_dt"])
         search = (0.0, params["tank_top_y"] + 0.3)
         xs = np.arange(0.0, params["x_end"] - 0.5 * dx, dx)
         along = {f"{x:.4f}": float(x) for x in xs}

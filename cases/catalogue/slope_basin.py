@@ -18,9 +18,10 @@ from typing import Any
 import numpy as np
 
 from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
-from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
+from cases.hydrostatic import Layer, TankHydrostatics
 from cases.metrics import error_norms, probe_window_metrics, run_health_metrics
-from cases.probes import PressureProbes, Snapshots
+from cases.probes import PressureProbes, Snapshots, sample_times
+from cases.scene_assembly import hydrostatic_start, padded_bounds
 from solver.config import Numerics, Phase, Physics
 from solver.geometry import Wall, build_ghosts, lattice_points, signed_distance
 from solver.particles import make_particles
@@ -175,20 +176,23 @@ class SlopeBasin(Case):
         ghosts = build_ghosts(walls, dx)
         pts = lattice_points(tank, dx, walls)
         pts = pts[pts[:, 1] < params["depth"]]
-        rho_init = None
+        phase, rho_init = np.zeros(len(pts), dtype=int), None
         if params["initial_state"] == "hydrostatic":
             # Same particles and masses (rho0 dx^2), each moved down to the exact state's level
-            # with its lattice mass below it (SPEC §5.1), at the density of its exact pressure.
-            # Both states hold the particle set's mass, not rho0 x basin area: the staircase
-            # along the slope leaves 1-3 % of the basin empty, and unequal masses would pile
-            # the top rows onto the exact surface.
-            mass = len(pts) * rho0 * dx * dx
-            exact = self.hydrostatics(params, mass)
-            pts = move_to_levels(pts, self.hydrostatics(params, mass, compressible=False), exact)
-            rho_init = exact.density(pts, np.full(len(pts), rho0))
+            # with its lattice mass below it (SPEC §5.1), at the density of its exact pressure;
+            # the staircase along the slope leaves 1-3 % of the basin empty.
+            pts, rho_init, _ = hydrostatic_start(
+                pts,
+                phase,
+                np.array([rho0]),
+                dx,
+                lambda masses, compressible: self.hydrostatics(
+                    params, float(masses[0]), compressible
+                ),
+            )
         particles = make_particles(
             pts,
-            np.zeros(len(pts), dtype=int),
+            phase,
             np.array([rho0]),
             np.array([eta]),
             dx,
@@ -201,13 +205,12 @@ class SlopeBasin(Case):
             viscous_wall=params["viscous_wall"],
             gravity_m_s2=(0.0, -params["gravity"]),
         )
-        lo, hi = tank.min(axis=0) - 6.0 * dx, tank.max(axis=0) + 6.0 * dx
         return Scene(
             particles,
             physics,
             self.numerics(params),
             walls,
-            (float(lo[0]), float(hi[0]), float(lo[1]), float(hi[1])),
+            padded_bounds(tank, dx),
             [Phase("water", rho0, eta)],
             name=self.name,
         )
@@ -218,8 +221,7 @@ class SlopeBasin(Case):
 
     def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
         exact = self._exact_for_scene(params, scene)
-        n = int(round(params["t_end"] / params["output_dt"]))
-        times = np.linspace(0.0, n * params["output_dt"], n + 1)
+        times = sample_times(params["t_end"], params["output_dt"])
         # Periodic snapshots keep a recent particle state even for a run its checks stop.
         n_snap = int(np.floor(params["t_end"] / params["snapshot_dt"]))
         snap_times = np.union1d(np.arange(n_snap + 1) * params["snapshot_dt"], [params["t_end"]])

@@ -23,7 +23,7 @@ from cases.analytic import (
     standing_wave_viscous_decay_rate,
 )
 from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
-from cases.probes import WaveGauges
+from cases.probes import WaveGauges, sample_times
 from solver.config import Phase, Physics
 from solver.geometry import Wall, build_ghosts, lattice_points
 from solver.particles import make_particles
@@ -213,13 +213,12 @@ class StandingWave(Case):
         )
 
     def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
-        n = int(round(params["t_end"] / params["output_dt"]))
         L, d, a = params["length"], params["depth"], params["amplitude"]
         gauges = {"G_quarter": 0.25 * L, "G_three_quarter": 0.75 * L}
         return [
             WaveGauges(
                 gauges,
-                np.linspace(0.0, n * params["output_dt"], n + 1),
+                sample_times(params["t_end"], params["output_dt"]),
                 d,
                 (d - 5 * a - 4 * params["dx"], d + 5 * a + 4 * params["dx"]),
                 params["dx"] / 20,

@@ -20,7 +20,8 @@ from cases.analytic import TwoLayerModes
 from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
 from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
 from cases.metrics import probe_window_metrics, run_health_metrics
-from cases.probes import ModeAmplitude, PressureProbes, Snapshots
+from cases.probes import ModeAmplitude, PressureProbes, Snapshots, sample_times
+from cases.scene_assembly import padded_bounds, tilted_gravity
 from solver.config import DIFFUSION_FORMS, Phase, Physics
 from solver.geometry import Wall, build_ghosts, lattice_points
 from solver.particles import make_particles
@@ -121,8 +122,7 @@ class StratifiedColumn(Case):
     # Geometry and references -------------------------------------------------------------------
     @staticmethod
     def _gravity(params: Mapping[str, Any]) -> tuple[float, float]:
-        a = math.radians(params["gravity_tilt_deg"])
-        return params["gravity"] * math.sin(a), -params["gravity"] * math.cos(a)
+        return tilted_gravity(params["gravity"], params["gravity_tilt_deg"])
 
     @staticmethod
     def _tank(params: Mapping[str, Any]) -> np.ndarray:
@@ -184,13 +184,12 @@ class StratifiedColumn(Case):
             gravity_m_s2=self._gravity(params),
         )
         numerics = numerics_from(params)
-        margin = 6.0 * dx
         return Scene(
             particles,
             physics,
             numerics,
             walls,
-            (-margin, w + margin, -margin, h + margin),
+            padded_bounds(self._tank(params), dx),
             [Phase("fluid 2 (lower)", rho0[0], eta[0]), Phase("fluid 1 (upper)", rho0[1], eta[1])],
             name=self.name,
         )
@@ -214,8 +213,7 @@ class StratifiedColumn(Case):
 
     def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
         exact = self._exact_for_scene(params, scene)
-        n = int(round(params["t_end"] / params["output_dt"]))
-        times = np.linspace(0.0, n * params["output_dt"], n + 1)
+        times = sample_times(params["t_end"], params["output_dt"])
         # Periodic snapshots keep a recent particle state even for a run its checks stop.
         n_snap = int(np.floor(params["t_end"] / params["snapshot_dt"]))
         snap_times = np.union1d(np.arange(n_snap + 1) * params["snapshot_dt"], [params["t_end"]])

@@ -32,7 +32,7 @@ import pandas as pd
 from cases.analytic import taylor_green, taylor_green_kinetic_energy_ratio
 from cases.case import Case, CaseError, CaseOutput, Tier, numerics_from
 from cases.metrics import error_norms
-from cases.probes import Snapshots
+from cases.probes import Snapshots, sample_times
 from solver.config import Phase, Physics
 from solver.geometry import lattice_points
 from solver.particles import make_particles
@@ -141,8 +141,7 @@ class TaylorGreen(Case):
         )
 
     def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
-        n = int(round(params["t_end"] / params["output_dt"]))
-        return [Snapshots(np.linspace(0.0, n * params["output_dt"], n + 1))]
+        return [Snapshots(sample_times(params["t_end"], params["output_dt"]))]
 
     def evaluate(
         self,
