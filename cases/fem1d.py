@@ -2,8 +2,9 @@
 
 * :func:`two_layer_poiseuille_transient` — two-layer body-force Poiseuille start-up (SPEC §6.2),
   ``rho(y) u_t = (mu(y) u_y)_y + rho(y) F``, Crank–Nicolson in time.
-* :func:`mu_i_incline_transient` — start-up of a regularised mu(I) layer down an incline
-  (docs/physics.md §6.6), ``rho u_t = (eta(|u_z|, p(z)) u_z)_z + rho g sin(theta)``, BDF2 + Newton.
+* :func:`mu_i_incline_transient` — start-up of a regularised mu(I) layer (a :class:`MuILayer`)
+  down an incline (docs/physics.md §6.6), ``rho u_t = (eta(|u_z|, p(z)) u_z)_z + rho g sin(theta)``,
+  BDF2 + Newton.
 * :func:`observed_order` — runs either reference at n, 2n, 4n elements (dt halved with h by
   default) and returns the observed order of the successive differences.
 
@@ -19,6 +20,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass
 from itertools import pairwise
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -284,96 +286,124 @@ def _line_search(slope: Callable[[float], float], slope0: float, c2: float = 0.5
     return s
 
 
+@dataclass(frozen=True)
+class MuILayer:
+    """A dry regularised mu(I) layer of depth ``H`` (m) down an incline of angle ``theta_rad``.
+
+    Bulk density ``phi0 rho_g``, pressure ``rho g cos(theta) (H - z)``, viscosity
+    :func:`cases.analytic.mu_i_viscosity` with grain diameter ``d_s``, ``rho* = rho_g`` (dry
+    regime, docs/physics.md §1.8), friction coefficients ``mu1``, ``mu2``, ``I0``, the
+    Papanastasiou exponent ``m`` and the clip ``[eta_min, eta_max]``.
+    """
+
+    H: float
+    theta_rad: float
+    phi0: float
+    rho_g: float
+    d_s: float
+    mu1: float
+    mu2: float
+    I0: float
+    m: float
+    eta_min: float
+    eta_max: float
+    g: float = 9.81
+
+    def rheology(self) -> dict[str, float]:
+        """The keyword arguments of ``mu_i_viscosity`` and ``mu_i_stress_tangent``."""
+        return {
+            "d_s": self.d_s,
+            "rho_star": self.rho_g,
+            "mu1": self.mu1,
+            "mu2": self.mu2,
+            "I0": self.I0,
+            "m": self.m,
+            "eta_min": self.eta_min,
+            "eta_max": self.eta_max,
+        }
+
+
+class _MuIStep:
+    """One implicit step of a :class:`MuILayer` on a P2 space: its residual and Newton solve.
+
+    Each step is the minimisation of a convex energy (``tau`` increases with gamma_dot), whose
+    gradient is the residual. Newton uses the tangent :func:`mu_i_stress_tangent`; the line
+    search works on the energy's slope along the Newton direction rather than on the residual
+    norm, because at the cap kink the tangent jumps by three orders of magnitude and a
+    residual-norm backtracking stalls (tens of tiny steps). Converged when the residual norm is
+    below ``newton_rtol`` times that of the gravity load.
+    """
+
+    def __init__(self, layer: MuILayer, space: _LineP2, newton_rtol: float) -> None:
+        rho = layer.phi0 * layer.rho_g
+        self.space = space
+        self.p_q = rho * layer.g * np.cos(layer.theta_rad) * (layer.H - space.points)
+        self.rheology = layer.rheology()
+        self.rho_q = np.full_like(self.p_q, rho)
+        self.forcing = layer.g * np.sin(layer.theta_rad)
+        self.free = slice(1, space.size)
+        load = space.integrate(rho * self.forcing, 0.0)[self.free]
+        self.tolerance = newton_rtol * np.linalg.norm(load)
+
+    def residual(self, u: FloatArray, c0: float, history: FloatArray, h: float) -> FloatArray:
+        """Free-DOF residual of ``rho (c0 u - history)/h - (tau(u_z))_z - rho g sin(theta)``."""
+        u_z = self.space.gradient(u)
+        tau = mu_i_viscosity(np.abs(u_z), self.p_q, **self.rheology) * u_z
+        rate = self.space.values(c0 * u - history) / h
+        return self.space.integrate(self.rho_q * (rate - self.forcing), tau)[self.free]
+
+    def solve(self, u: FloatArray, c0: float, history: FloatArray, h: float) -> int:
+        """Solve the step in place, starting from ``u``; return the number of iterations."""
+        free = self.free
+        r = self.residual(u, c0, history, h)
+        for iteration in range(50):
+            if np.linalg.norm(r) <= self.tolerance:
+                return iteration
+            kt = mu_i_stress_tangent(np.abs(self.space.gradient(u)), self.p_q, **self.rheology)
+            jacobian = self.space.banded(self.rho_q * c0 / h, kt)[:, free]
+            delta = solve_banded(_BANDS, jacobian, -r)
+
+            def slope(s: float, delta: FloatArray = delta) -> float:
+                trial = u.copy()
+                trial[free] += s * delta
+                return float(self.residual(trial, c0, history, h) @ delta)
+
+            u[free] += _line_search(slope, float(r @ delta)) * delta
+            r = self.residual(u, c0, history, h)
+        raise RuntimeError(f"Newton did not converge: |R| = {np.linalg.norm(r):.3e}")
+
+
 def mu_i_incline_transient(
+    layer: MuILayer,
     *,
-    H: float,
-    theta_rad: float,
-    phi0: float,
-    rho_g: float,
-    d_s: float,
-    mu1: float,
-    mu2: float,
-    I0: float,
-    m: float,
-    eta_min: float,
-    eta_max: float,
     times: ArrayLike,
     n_elements: int = 64,
     dt: float = 2.5e-4,
     grading: float = 2.0,
-    g: float = 9.81,
     newton_rtol: float = 1e-10,
 ) -> FEProfiles:
     """Start-up of a dry regularised mu(I) layer down an incline (docs/physics.md §6.6).
 
     Solves ``rho u_t = (eta(|u_z|, p) u_z)_z + rho g sin(theta)`` on ``0 < z < H`` with
-    ``u(0) = 0``, ``u_z(H) = 0`` (natural, stress-free surface), ``u(z, 0) = 0``,
-    ``rho = phi0 rho_g``, ``p(z) = rho g cos(theta) (H - z)`` and eta from
-    :func:`cases.analytic.mu_i_viscosity` with ``rho* = rho_g`` (dry regime, docs/physics.md §1.8).
+    ``u(0) = 0``, ``u_z(H) = 0`` (natural, stress-free surface), ``u(z, 0) = 0``, for the
+    density, pressure and rheology of ``layer`` (:class:`MuILayer`).
 
     Space: P2 on nodes ``z_i = H (1 - (1 - i/n)**grading)``. Near the surface
     ``u ~ (H - z)**1.5``; for P2 (local error ``h**3 |u'''|``) equidistribution needs
     ``grading >= 3/1.5 = 2``, which restores order 3 where a uniform mesh gives 1.5 (SPEC §6.6).
     Time: variable-step BDF2, first step backward Euler. SPEC §6.6 asks for ``dt <= 5e-4`` s to
     resolve the initial layer of time scale ``rho H**2/eta_max``; larger steps are allowed
-    (BDF2 is L-stable) when only the long-time state matters.
-
-    Nonlinear solve: each step is the minimisation of a convex energy (``tau`` increases with
-    gamma_dot), whose gradient is the residual. Newton uses the tangent
-    :func:`mu_i_stress_tangent`; the line search works on the energy's slope along the Newton
-    direction rather than on the residual norm, because at the cap kink the tangent jumps by
-    three orders of magnitude and a residual-norm backtracking stalls (tens of tiny steps).
-    Converged when the residual norm is below ``newton_rtol`` times that of the gravity load.
+    (BDF2 is L-stable) when only the long-time state matters. Each step is solved by Newton
+    with a line search on the step's convex energy (:class:`_MuIStep`).
     """
-    rho = phi0 * rho_g
-    space = _LineP2(H * (1.0 - (1.0 - np.linspace(0.0, 1.0, n_elements + 1)) ** grading))
-    p_q = rho * g * np.cos(theta_rad) * (H - space.points)
-    rheology = {
-        "d_s": d_s,
-        "rho_star": rho_g,
-        "mu1": mu1,
-        "mu2": mu2,
-        "I0": I0,
-        "m": m,
-        "eta_min": eta_min,
-        "eta_max": eta_max,
-    }
-    rho_q = np.full_like(p_q, rho)
-    forcing = g * np.sin(theta_rad)
-    free = slice(1, space.size)
-    tolerance = newton_rtol * np.linalg.norm(space.integrate(rho * forcing, 0.0)[free])
+    nodes = layer.H * (1.0 - (1.0 - np.linspace(0.0, 1.0, n_elements + 1)) ** grading)
+    space = _LineP2(nodes)
+    step = _MuIStep(layer, space, newton_rtol)
     t, schedule = _step_schedule(times, dt)
     sizes = [h for count, h in schedule if count]
     # Variable-step BDF2 is zero-stable for step ratios below 1 + sqrt(2).
     if any(later > 2.0 * earlier * (1.0 + 1e-9) for earlier, later in pairwise(sizes)):
         raise ValueError("requested times closer than dt/2 make the step grow by more than 2x")
-
-    def residual(u: FloatArray, c0: float, history: FloatArray, h: float) -> FloatArray:
-        """Free-DOF residual of ``rho (c0 u - history)/h - (tau(u_z))_z - rho g sin(theta)``."""
-        u_z = space.gradient(u)
-        tau = mu_i_viscosity(np.abs(u_z), p_q, **rheology) * u_z
-        rate = space.values(c0 * u - history) / h
-        return space.integrate(rho_q * (rate - forcing), tau)[free]
-
-    def newton_solve(u: FloatArray, c0: float, history: FloatArray, h: float) -> int:
-        """Solve the step in place, starting from ``u``; return the number of iterations."""
-        r = residual(u, c0, history, h)
-        for iteration in range(50):
-            if np.linalg.norm(r) <= tolerance:
-                return iteration
-            kt = mu_i_stress_tangent(np.abs(space.gradient(u)), p_q, **rheology)
-            jacobian = space.banded(rho_q * c0 / h, kt)[:, free]
-            delta = solve_banded(_BANDS, jacobian, -r)
-
-            def slope(s: float, delta: FloatArray = delta) -> float:
-                trial = u.copy()
-                trial[free] += s * delta
-                return float(residual(trial, c0, history, h) @ delta)
-
-            u[free] += _line_search(slope, float(r @ delta)) * delta
-            r = residual(u, c0, history, h)
-        raise RuntimeError(f"Newton did not converge: |R| = {np.linalg.norm(r):.3e}")
-
     u = np.zeros(space.size)
     u_old, h_old = u, 0.0
     max_iterations = 0
@@ -387,7 +417,7 @@ def mu_i_incline_transient(
                 c0 = (1.0 + 2.0 * w) / (1.0 + w)
                 history = (1.0 + w) * u - w**2 / (1.0 + w) * u_old
                 guess = u + w * (u - u_old)
-            max_iterations = max(max_iterations, newton_solve(guess, c0, history, h))
+            max_iterations = max(max_iterations, step.solve(guess, c0, history, h))
             u_old, u, h_old = u, guess, h
         states.append(u.copy())
     return space.profiles(t, states, iterations=max_iterations)
@@ -400,7 +430,7 @@ def observed_order(
     n_elements: int,
     dt: float,
     refine_dt: bool = True,
-    **parameters: float,
+    **parameters: Any,
 ) -> ConvergenceStudy:
     """Run ``solver`` at n, 2n, 4n elements and return the observed order of the differences.
 
@@ -408,7 +438,8 @@ def observed_order(
     error (asymptotically the smaller of the two orders, 2 for CN and BDF2); without it the
     common time-discretisation error cancels in the differences and the spatial order of the
     fully discrete scheme remains (3 for P2 on smooth or suitably graded problems).
-    ``parameters`` are the physical keyword arguments of ``solver``.
+    ``parameters`` are the other keyword arguments of ``solver``: the physical ones, or the
+    ``layer`` of the mu(I) reference.
     """
     levels = (n_elements, 2 * n_elements, 4 * n_elements)
     dts = (dt, dt / 2.0, dt / 4.0) if refine_dt else (dt, dt, dt)

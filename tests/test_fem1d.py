@@ -27,6 +27,7 @@ from cases.analytic import (
     two_layer_poiseuille_steady,
 )
 from cases.fem1d import (
+    MuILayer,
     _LineP2,
     mu_i_incline_transient,
     mu_i_stress_tangent,
@@ -48,6 +49,7 @@ MU1, MU2, I0 = np.tan(np.radians(20.9)), np.tan(np.radians(32.76)), 0.279
 GRAINS = {"phi0": 0.6, "d_s": 5e-4, "mu1": MU1, "mu2": MU2, "I0": I0}
 LAYER = {"H": 0.02, "rho_g": 2500.0, "eta_min": 1e-3, **GRAINS}
 FLOWING = {"theta_rad": np.radians(25.0), "m": 100.0, "eta_max": 1e3, **LAYER}
+FLOWING_LAYER = MuILayer(**FLOWING)
 
 
 def test_banded_assembly_matches_skfem_asm() -> None:
@@ -133,7 +135,7 @@ def test_fe_profiles_hit_requested_times_and_conditions() -> None:
     # Crank–Nicolson is one-step: any step sequence is fine; variable-step BDF2 refuses ratios > 2.
     two_layer_poiseuille_transient(**TWO, times=[0.1, 0.1001, 0.2], dt=0.01)
     with pytest.raises(ValueError, match="grow by more than 2x"):
-        mu_i_incline_transient(**FLOWING, times=[0.1, 0.1001, 0.2], dt=0.01)
+        mu_i_incline_transient(FLOWING_LAYER, times=[0.1, 0.1001, 0.2], dt=0.01)
 
 
 def test_two_layer_tends_to_exact_steady_profile() -> None:
@@ -209,7 +211,7 @@ def test_mu_i_long_time_limit_is_bagnold() -> None:
     interpolation error is uniform, ``8 * 3/8/(72 sqrt 3) u(H)/n**3 = 0.024 u(H)/n**3``.
     """
     n = 32
-    fe = mu_i_incline_transient(**FLOWING, times=[40.0, 50.0], n_elements=n, dt=0.1)
+    fe = mu_i_incline_transient(FLOWING_LAYER, times=[40.0, 50.0], n_elements=n, dt=0.1)
     z = np.linspace(0.0, FLOWING["H"], 801)
     bagnold_args = {k: FLOWING[k] for k in ("H", "theta_rad", *GRAINS)}
     exact = bagnold_profile(z, **bagnold_args)
@@ -222,18 +224,20 @@ def test_mu_i_long_time_limit_is_bagnold() -> None:
 
 def test_mu_i_observed_orders_graded_and_uniform() -> None:
     """SPEC §6.6: graded P2 gives order 3, uniform only 1.5 (u ~ (H - z)^1.5 at the surface)."""
-    common = {"times": [0.2], "n_elements": 16, "dt": 2e-3, "refine_dt": False, **FLOWING}
-    graded = observed_order(mu_i_incline_transient, **common)
-    uniform = observed_order(mu_i_incline_transient, grading=1.0, **common)
+    common = {"times": [0.2], "n_elements": 16, "dt": 2e-3, "refine_dt": False}
+    graded = observed_order(mu_i_incline_transient, layer=FLOWING_LAYER, **common)
+    uniform = observed_order(mu_i_incline_transient, layer=FLOWING_LAYER, grading=1.0, **common)
     assert 2.6 < graded.order < 3.4
     assert 1.2 < uniform.order < 1.8
 
 
 def test_mu_i_bdf2_order_and_newton_effort() -> None:
     times = [0.01, 0.02, 0.05]
-    study = observed_order(mu_i_incline_transient, **FLOWING, times=times, n_elements=16, dt=1e-3)
+    study = observed_order(
+        mu_i_incline_transient, layer=FLOWING_LAYER, times=times, n_elements=16, dt=1e-3
+    )
     assert 1.8 < study.order < 2.4
-    fe = mu_i_incline_transient(**FLOWING, times=times, n_elements=32, dt=5e-4)
+    fe = mu_i_incline_transient(FLOWING_LAYER, times=times, n_elements=32, dt=5e-4)
     assert fe.newton_iterations <= 15
     surface = fe(FLOWING["H"])[:, 0]
     # Bounded by free fall down the slope and accelerating.
@@ -251,9 +255,8 @@ def test_mu_i_sub_critical_layer_reaches_creep(eta_max: float) -> None:
     expected deficit of the FE surface velocity. It grows like p^-1/2 near the surface.
     """
     theta, m, H = np.radians(18.0), 100.0, LAYER["H"]
-    fe = mu_i_incline_transient(
-        **LAYER, theta_rad=theta, m=m, eta_max=eta_max, times=[0.01, 0.02], n_elements=32
-    )
+    layer = MuILayer(**LAYER, theta_rad=theta, m=m, eta_max=eta_max)
+    fe = mu_i_incline_transient(layer, times=[0.01, 0.02], n_elements=32)
     rho = LAYER["phi0"] * LAYER["rho_g"]
     depth = np.geomspace(1e-12, H, 20_001)
     p = rho * 9.81 * np.cos(theta) * depth

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from cases.analytic import mu_i_viscosity
-from cases.fem1d import mu_i_incline_transient
+from cases.fem1d import MuILayer, mu_i_incline_transient
 from solver.config import ConfigError, Granular, Numerics, Phase, Physics
 from solver.effective_viscosity import (
     T_ETA,
@@ -459,7 +459,7 @@ def _incline_run(theta_deg: float) -> dict[float, tuple[np.ndarray, np.ndarray]]
 
 @cache
 def _fe_reference(theta_deg: float):
-    return mu_i_incline_transient(
+    layer = MuILayer(
         H=H_LAYER,
         theta_rad=math.radians(theta_deg),
         phi0=RHO_LAYER / RHO_GRAIN,
@@ -471,8 +471,8 @@ def _fe_reference(theta_deg: float):
         m=M_LAYER,
         eta_min=1e-3,
         eta_max=ETA_MAX_LAYER,
-        times=T_SAMPLES,
     )
+    return mu_i_incline_transient(layer, times=T_SAMPLES)
 
 
 def _top_speeds(theta_deg: float) -> tuple[np.ndarray, np.ndarray]:
