@@ -15,6 +15,7 @@ value and mark its key as used. msgspec and pydantic were considered (issue 15):
 or allowed values that the messages here give, and most checks of a case file span several
 tables (a probe inside the domain, a metric naming a declared series and reference, parameter
 names that must not collide), which a type library leaves to hand-written code anyway.
+
 Schema
 ======
 
