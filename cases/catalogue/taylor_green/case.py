@@ -41,7 +41,7 @@ from cases.case import (
     numerics_from,
 )
 from cases.metrics import error_norms
-from cases.probes import Snapshots
+from cases.probes import Snapshots, sample_times
 from solver.config import Phase, Physics
 from solver.geometry import lattice_points
 from solver.particles import make_particles
@@ -164,8 +164,7 @@ class TaylorGreen(Case):
         )
 
     def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
-        n = int(round(params["t_end"] / params["output_dt"]))
-        return [Snapshots(np.linspace(0.0, n * params["output_dt"], n + 1))]
+        return [Snapshots(sample_times(params["t_end"], params["output_dt"]))]
 
     def evaluate(
         self,
