@@ -201,6 +201,8 @@ NUMERIC_PARAMETERS = {
     "h_over_dx": "h_over_dx",
     "pressure_gradient": "pressure_gradient",
     "velocity_divergence": "velocity_divergence",
+    "max_energy_growth": "max_energy_growth",
+    "max_mach": "max_mach",
 }
 
 

@@ -65,6 +65,7 @@ class DeclarativeCase(Case):
         self.tiers = spec.tiers
         self.variants = spec.variants
         self.validation_matrix = spec.validation_matrix
+        self.spec = spec.studies
 
     def default_parameters(self) -> dict[str, Any]:
         return dict(self.definition.defaults)

@@ -128,10 +128,15 @@ Top level
 ``[numerics]`` (required)
 -------------------------
 ``c0`` (m/s > 0, required); ``cfl``, ``eos_gamma``, ``delta``, ``max_density_deviation``,
-``on_wall_penetration`` (defaults of ``solver.config.Numerics``: 1.25, 1.0, 0.1, 0.1,
-``"warn"``); ``density_diffusion`` (one of ``solver.config.DIFFUSION_FORMS``, default that of
-``Physics``: ``"incremental_same_phase"``); ``viscous_wall`` (``"free_slip"`` (default) or
-``"no_slip"``).
+``h_over_dx`` (kernel length over spacing), ``viscous_regularisation`` (eps of ``r^2 + eps h^2``
+in the viscous term), ``max_energy_growth`` (the energy check's bound, a fraction of
+``M |g| H``), ``max_mach`` (the speed check's bound, in c0), ``on_wall_penetration``,
+``viscous_integrator`` (``"explicit"`` or ``"rkl2"``), ``pressure_gradient`` (``"symmetric"``
+or ``"corrected"``), ``velocity_divergence`` (``"plain"`` or ``"corrected"``): defaults and
+meaning those of ``solver.config.Numerics`` (1.25, 1.0, 0.1, 0.1, 2.0, 0.01, 5e-3, 1.0,
+``"warn"``, ``"explicit"``, ``"symmetric"``, ``"plain"``); ``density_diffusion`` (one of
+``solver.config.DIFFUSION_FORMS``, default that of ``Physics``: ``"incremental_same_phase"``);
+``viscous_wall`` (``"free_slip"`` (default) or ``"no_slip"``).
 
 ``[tiers.<name>]`` (``smoke`` required: the default tier of ``run`` and of the tests)
 --------------------------------------------------------------------------------------
@@ -189,12 +194,25 @@ the result's notes say why.
 
 ``[variants.<name>]``  parameter overrides (flat keys, below) selected with ``--variant``.
 
+``[studies]`` (optional): the default studies, as a Python case declares them on its
+``CaseSpec`` (``cases.case``); values of parameters are ``--set`` strings (numbers allowed).
+
+``[studies.convergence]``  ``metrics`` (array of metric names), ``[studies.convergence.dx]``
+    ``<tier> = [dx, ...]`` (at least two, m) and ``[studies.convergence.expected_order.<metric>]``
+    ``min``, ``max``, ``why`` (the derivation) for each metric: the gate fails a study whose
+    order leaves its band, so every studied metric needs one.
+``[studies.stability]``  ``[studies.stability.accuracy]`` ``metric``, ``bound``, ``what`` (the
+    bound splitting stable points into accurate and not), ``[studies.stability.base_sets]``
+    (settings of every point), ``[studies.stability.grids.<name>]`` ``<parameter> = [values]``.
+``[studies.trade]``  ``dx`` (array, m), ``tier`` (default ``"standard"``), ``[...grid]``,
+    ``[...reference]`` (the reference point's settings), ``[...sets]``; ``trade_metrics`` (array
+    of metric names, in ``[studies]``) the errors it records against cost.
+
 Parameters
 ----------
 Every scalar setting is a flat parameter of ``default_parameters()``, so ``--set key=value``,
 variants and the validation matrix can change it: ``dx``, ``t_end`` (from the tier), ``c0``,
-``cfl``, ``eos_gamma``, ``delta``, ``density_diffusion``, ``viscous_wall``,
-``max_density_deviation``, ``on_wall_penetration``, ``gravity`` (magnitude), ``gravity_tilt_deg``,
+each key of ``[numerics]``, ``gravity`` (magnitude), ``gravity_tilt_deg``,
 ``still_water_level`` (when given), ``output_dt``, ``snapshot_times`` (comma-separated on the
 command line), ``gauge_band`` (with gauges), ``les``, ``les_cs``, ``shifting``,
 ``pore_pressure``, ``friction_mu_w`` (when given), ``friction_d``, ``wetting_water_fraction``;
@@ -229,7 +247,14 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from cases.case import CaseError, Tier
+from cases.case import (
+    CaseError,
+    CaseSpec,
+    ConvergenceStudy,
+    StabilityStudy,
+    Tier,
+    TradeStudy,
+)
 from cases.metrics import error_norms, nrmse_max, nrmse_range, rmse
 from cases.polygons import (
     GEOMETRY_TOL_M,
@@ -243,7 +268,10 @@ from solver.config import (
     DIFFUSION_FORMS,
     GRANULAR_REGIMES,
     PORE_PRESSURE_OPTIONS,
+    PRESSURE_GRADIENTS,
     SHIFTING_MODES,
+    VELOCITY_DIVERGENCES,
+    VISCOUS_INTEGRATORS,
     VISCOUS_WALLS,
     WALL_PENETRATION_POLICIES,
     ConfigError,
@@ -556,6 +584,7 @@ class CaseDefinition:
     metrics: tuple[MetricSpec, ...]
     variants: dict[str, dict[str, Any]]
     validation_matrix: tuple[dict[str, Any], ...]
+    studies: CaseSpec
 
     def error(self, message: str) -> CaseError:
         """A CaseError about this file (parameters checked after loading, the scene)."""
@@ -893,16 +922,32 @@ def _read_physics(top: _Table, found: _Materials, params: _Parameters) -> int:
     return water
 
 
+# the numbers of solver.config.Numerics a case file may set (their defaults are Numerics')
+NUMERIC_NUMBERS = (
+    "cfl",
+    "eos_gamma",
+    "delta",
+    "max_density_deviation",
+    "h_over_dx",
+    "viscous_regularisation",
+    "max_energy_growth",
+    "max_mach",
+)
+
+
 def _read_numerics(top: _Table, params: _Parameters) -> dict[str, Tier]:
     """The [numerics] settings and the tiers (whose first one gives the default dx, t_end)."""
     num = top.sub("numerics", required=True)
     params.add("c0", "numerics.c0", num.number("c0", "m/s", positive=True))
-    for key in ("cfl", "eos_gamma", "delta", "max_density_deviation"):
+    for key in NUMERIC_NUMBERS:
         params.add(key, f"numerics.{key}", num.number(key, "-", _default(Numerics, key)))
     for key, cls, choices in (
         ("density_diffusion", Physics, DIFFUSION_FORMS),
         ("viscous_wall", Physics, VISCOUS_WALLS),
         ("on_wall_penetration", Numerics, WALL_PENETRATION_POLICIES),
+        ("viscous_integrator", Numerics, VISCOUS_INTEGRATORS),
+        ("pressure_gradient", Numerics, PRESSURE_GRADIENTS),
+        ("velocity_divergence", Numerics, VELOCITY_DIVERGENCES),
     ):
         params.add(key, f"numerics.{key}", num.text(key, _default(cls, key), choices))
     num.close()
@@ -1037,6 +1082,119 @@ def _read_references(top: _Table) -> dict[str, ReferenceCurve]:
     return references
 
 
+def _set_strings(table: _Table, name: str, defaults: Mapping[str, Any]) -> dict[str, str]:
+    """A table of ``--set`` values (strings or numbers) of known parameters."""
+    sets = table.sub(name)
+    if sets is None:
+        return {}
+    out = {}
+    for key, value in sets.data.items():
+        if key not in defaults:
+            raise CaseFileError(
+                f"{table.source}: {sets.key(key)}: unknown parameter {key!r}; expected one of: "
+                f"{', '.join(sorted(defaults))}"
+            )
+        if not (isinstance(value, str) or (_is_number(value) and math.isfinite(value))):
+            raise sets.error(key, "a string or a finite number (a --set value)", value)
+        sets.used.add(key)
+        out[key] = str(value)
+    return out
+
+
+def _grid(table: _Table, defaults: Mapping[str, Any]) -> dict[str, list[str]]:
+    """A grid: parameter -> array of values (strings or numbers), each parameter known."""
+    grid = {}
+    for key, values in table.data.items():
+        if key not in defaults:
+            raise CaseFileError(
+                f"{table.source}: {table.key(key)}: unknown parameter {key!r}; expected one of: "
+                f"{', '.join(sorted(defaults))}"
+            )
+        if not (isinstance(values, list) and values) or not all(
+            isinstance(v, str) or (_is_number(v) and math.isfinite(v)) for v in values
+        ):
+            raise table.error(key, "a non-empty array of values (strings or numbers)", values)
+        table.used.add(key)
+        grid[key] = [str(v) for v in values]
+    return grid
+
+
+def _read_convergence(table: _Table, tiers: Mapping[str, Tier]) -> ConvergenceStudy:
+    dx_table = table.sub("dx", required=True)
+    dx = {}
+    for tier in dx_table.data:
+        if tier not in tiers:
+            raise CaseFileError(
+                f"{table.source}: {dx_table.key(tier)}: no tier {tier!r}; tiers: {', '.join(tiers)}"
+            )
+        values = dx_table.numbers(tier, "m")
+        if len(values) < 2 or not all(v > 0.0 for v in values):
+            raise dx_table.error(tier, "an array of at least two spacings > 0 (m)", values)
+        dx[tier] = values
+    dx_table.close()
+    metrics = table.raw("metrics", "an array of metric names")
+    bands = table.named("expected_order", required=True)
+    if not (isinstance(metrics, list) and metrics and set(metrics) == set(bands)):
+        raise CaseFileError(
+            f"{table.source}: {table.key('metrics')} must name the metrics of "
+            f"{table.key('expected_order')} exactly (each studied metric needs its band: a band "
+            f"that is not declared cannot fail), got {metrics!r} and {sorted(bands)}"
+        )
+    expected = {}
+    for name, band in bands.items():
+        lo, hi = band.number("min", "-"), band.number("max", "-")
+        if not lo < hi:
+            raise band.error("max", f"a number > min = {lo:g}", hi)
+        expected[name] = (lo, hi, band.text("why"))
+        band.close()
+    table.close()
+    return ConvergenceStudy(dx=dx, metrics=tuple(metrics), expected_order=expected)
+
+
+def _read_stability(table: _Table, defaults: Mapping[str, Any]) -> StabilityStudy:
+    acc = table.sub("accuracy")
+    accuracy = None
+    if acc is not None:
+        accuracy = (acc.text("metric"), acc.number("bound", "-"), acc.text("what"))
+        acc.close()
+    base = _set_strings(table, "base_sets", defaults)
+    grids = {name: _grid(grid, defaults) for name, grid in table.named("grids").items()}
+    table.close()
+    return StabilityStudy(accuracy=accuracy, base_sets=base, grids=grids)
+
+
+def _read_trade(
+    table: _Table, tiers: Mapping[str, Tier], defaults: Mapping[str, Any]
+) -> TradeStudy:
+    grid_table = table.sub("grid", required=True)
+    grid = _grid(grid_table, defaults)
+    study = TradeStudy(
+        grid=grid,
+        dx=table.numbers("dx", "m"),
+        tier=table.text("tier", "standard", choices=tuple(tiers)),
+        reference=_set_strings(table, "reference", defaults) or None,
+        sets=_set_strings(table, "sets", defaults),
+    )
+    table.close()
+    return study
+
+
+def _read_studies(top: _Table, tiers: Mapping[str, Tier], defaults: Mapping[str, Any]) -> CaseSpec:
+    """The ``[studies]`` table: what converge, stability and trade run by default."""
+    studies = top.sub("studies")
+    if studies is None:
+        return CaseSpec()
+    conv, stab, trade = (studies.sub(k) for k in ("convergence", "stability", "trade"))
+    spec = CaseSpec(
+        convergence=_read_convergence(conv, tiers) if conv else ConvergenceStudy(),
+        stability=_read_stability(stab, defaults) if stab else StabilityStudy(),
+        trade=_read_trade(trade, tiers, defaults) if trade else None,
+        trade_metrics=tuple(studies.raw("trade_metrics", "an array of metric names", [])),
+    )
+    studies.close()
+    return spec
+
+
 def read_case_definition(source: Path) -> CaseDefinition:
     """Everything the case file ``source`` declares, checked (CaseFileError names what not)."""
     blob, data = _read_toml(source)
@@ -1073,6 +1231,7 @@ def read_case_definition(source: Path) -> CaseDefinition:
         digest.update(curve.source.read_bytes())
     params.add("input_files_sha256", "(the loader)", digest.hexdigest()[:16])
     variants, matrix = _read_overrides(top, params.defaults)
+    studies = _read_studies(top, tiers, params.defaults)
     top.close()
     return CaseDefinition(
         source=source,
@@ -1101,4 +1260,5 @@ def read_case_definition(source: Path) -> CaseDefinition:
         metrics=metrics,
         variants=variants,
         validation_matrix=matrix,
+        studies=studies,
     )

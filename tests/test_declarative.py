@@ -642,3 +642,62 @@ def test_discover_rejects_two_files_with_one_name(tmp_path):
     shutil.copy(DATA / "water_column_p1.csv", tmp_path)
     with pytest.raises(CaseFileError, match=r"b\.toml: name 'toml-water-column' is already used"):
         discover(tmp_path)
+
+
+TWO_LAYER_FILE = CATALOGUE / "hydrostatic_two_layer" / "case.toml"
+STUDY = '[studies.convergence]\nmetrics = ["p_relerr_mean_P_water", "p_relerr_mean_P_oil"]'
+
+
+def test_a_case_file_declares_the_studies_a_python_case_does():
+    case = load_case_file(TWO_LAYER_FILE)
+    study = case.spec.convergence
+    assert study.dx == {"standard": (0.02, 0.01, 0.005)}
+    assert (
+        set(study.metrics)
+        == set(study.expected_order)
+        == {
+            "p_relerr_mean_P_water",
+            "p_relerr_mean_P_oil",
+        }
+    )
+    assert study.expected_order["p_relerr_mean_P_oil"][:2] == (1.0, 2.5)
+    # a file without [studies] declares none
+    assert load_case_file(TANK_FILE).spec.convergence.metrics == ()
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        # a studied metric without its band could never fail the gate
+        (STUDY, STUDY.replace(', "p_relerr_mean_P_oil"', ""), "must name the metrics of"),
+        ("standard = [0.02, 0.01, 0.005]", "paper = [0.02, 0.01]", "no tier 'paper'"),
+        ("standard = [0.02, 0.01, 0.005]", "standard = [0.02]", "at least two spacings"),
+        ("min = 1.0\nmax = 2.5", "min = 3.0\nmax = 2.5", "a number > min = 3"),
+        (
+            "[studies.convergence]",
+            '[studies.stability.grids.c]\nc1 = ["10"]\n\n[studies.convergence]',
+            "unknown parameter 'c1'",
+        ),
+    ],
+)
+def test_a_malformed_study_is_refused_naming_the_key(tmp_path, old, new, message):
+    with pytest.raises(CaseFileError, match=message):
+        load_case_file(edited(tmp_path, TWO_LAYER_FILE, old, new))
+
+
+def test_the_numerics_of_the_python_cases_are_case_file_keys(tmp_path):
+    path = edited(
+        tmp_path,
+        TANK_FILE,
+        'viscous_wall = "free_slip"',
+        'viscous_wall = "free_slip"\nviscous_integrator = "rkl2"\nmax_energy_growth = 0.01',
+    )
+    case = load_case_file(path)
+    params = case.resolve("smoke")
+    assert (params["viscous_integrator"], params["max_energy_growth"]) == ("rkl2", 0.01)
+    numerics = case.build(params).numerics
+    assert (numerics.viscous_integrator, numerics.max_energy_growth) == ("rkl2", 0.01)
+    with pytest.raises(CaseFileError, match="viscous_integrator must be one of"):
+        load_case_file(
+            edited(tmp_path, TANK_FILE, 'viscous_wall = "free_slip"', 'viscous_integrator = "x"')
+        )
