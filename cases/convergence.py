@@ -16,12 +16,15 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from cases.case import Case, CaseError
-from cases.harness import run_case, variant_tag, write_json_atomic
+from cases.executor import execute
+from cases.harness import variant_tag, write_json_atomic
 from cases.metrics import observed_order
+from cases.plan import CONVERGE, DEFAULT_OPTIONS, RunOptions, RunRequest, study_dir
 
 # How far the finest-pair order may fall below the band's minimum before the study fails: the
 # pairwise order of a three-grid study carries the noise of two errors, which at the errors
@@ -47,6 +50,42 @@ def band_verdict(
     return "pass", f"order {order:.2f} in [{lo:g}, {hi:g}]"
 
 
+@dataclass(frozen=True)
+class ConvergencePlan:
+    """The runs of one convergence study and the folder its ``converge.json`` goes to."""
+
+    folder: Path
+    variant: str
+    dxs: tuple[float, ...]  # coarsest first
+    requests: tuple[RunRequest, ...]
+
+
+def plan_convergence(
+    case: Case,
+    dxs: Sequence[float],
+    *,
+    tier: str,
+    runs_dir: Path,
+    sets: Mapping[str, str] | None = None,
+    variant: str | None = None,
+) -> ConvergencePlan:
+    """One run per distinct dx, in ``RUNS/<case>/converge-<tier>/<variant tag>/dx=<dx>``."""
+    if len(dxs) < 2:
+        raise CaseError("a convergence study needs at least two resolutions (--dx D1 D2 ...)")
+    if not case.spec.convergence.metrics:
+        raise CaseError(f"case {case.name!r} declares no convergence metrics")
+    ordered = tuple(sorted({float(d) for d in dxs}, reverse=True))
+    tag = variant_tag(case, case.resolve(tier, variant=variant, sets=sets), tier)
+    folder = study_dir(runs_dir, case.name, CONVERGE, tier) / (
+        tag if (sets or variant) else "default"
+    )
+    requests = tuple(
+        RunRequest.of(case, tier, folder / f"dx={dx:g}", sets=sets, dx=dx, variant=variant)
+        for dx in ordered
+    )
+    return ConvergencePlan(folder, tag, ordered, requests)
+
+
 def converge(
     case: Case,
     dxs: Sequence[float],
@@ -55,32 +94,43 @@ def converge(
     runs_dir: Path,
     sets: Mapping[str, str] | None = None,
     variant: str | None = None,
-    force: bool = False,
-    progress: bool = True,
+    options: RunOptions = DEFAULT_OPTIONS,
 ) -> dict[str, Any]:
     """Run ``case`` at each dx and return (and write) the study."""
-    if len(dxs) < 2:
-        raise CaseError("a convergence study needs at least two resolutions (--dx D1 D2 ...)")
-    dxs = sorted({float(d) for d in dxs}, reverse=True)
+    plan = plan_convergence(case, dxs, tier=tier, runs_dir=runs_dir, sets=sets, variant=variant)
+    runs = execute(plan.requests, options)
     metrics = case.spec.convergence.metrics
-    if not metrics:
-        raise CaseError(f"case {case.name!r} declares no convergence metrics")
-    base = case.resolve(tier, variant=variant, sets=sets)
-    study_dir = (
-        Path(runs_dir)
-        / case.name
-        / f"converge-{tier}"
-        / (variant_tag(case, base, tier) if (sets or variant) else "default")
-    )
-    runs = []
-    for dx in dxs:
-        params = case.resolve(tier, dx=dx, variant=variant, sets=sets)
-        res = run_case(
-            case, params, study_dir / f"dx={dx:g}", tier=tier, force=force, progress=progress
-        )
-        runs.append(res)
+    orders = _orders(case, plan.dxs, runs)
+    study = {
+        "case": case.name,
+        "tier": tier,
+        "variant": plan.variant,
+        "h_over_dx": 2.0,
+        "resolutions": [
+            {
+                "dx": r["dx"],
+                "n_particles": r["n_particles"],
+                "n_steps": r["n_steps"],
+                "wall_s": r["wall_s"],
+                "particle_steps": r["particle_steps"],
+                "status": r["status"],
+                "errors": {m: r["metrics"].get(m) for m in metrics},
+                "reference": r.get("reference", {}),
+            }
+            for r in runs
+        ],
+        "orders": orders,
+        "verdict": ("fail" if any(o.get("verdict") == "fail" for o in orders.values()) else "pass"),
+    }
+    write_json_atomic(plan.folder / "converge.json", study)
+    return study
+
+
+def _orders(case: Case, dxs: Sequence[float], runs: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """The observed order of every convergence metric, with its band verdict where the case
+    declares an expected band."""
     orders: dict[str, Any] = {}
-    for name in metrics:
+    for name in case.spec.convergence.metrics:
         errs = [r["metrics"].get(name) for r in runs]
         usable = [
             (d, e)
@@ -105,29 +155,7 @@ def converge(
             )
             orders[name]["verdict"] = verdict
             orders[name]["reason"] = reason
-    study = {
-        "case": case.name,
-        "tier": tier,
-        "variant": variant_tag(case, base, tier),
-        "h_over_dx": 2.0,
-        "resolutions": [
-            {
-                "dx": r["dx"],
-                "n_particles": r["n_particles"],
-                "n_steps": r["n_steps"],
-                "wall_s": r["wall_s"],
-                "particle_steps": r["particle_steps"],
-                "status": r["status"],
-                "errors": {m: r["metrics"].get(m) for m in metrics},
-                "reference": r.get("reference", {}),
-            }
-            for r in runs
-        ],
-        "orders": orders,
-        "verdict": ("fail" if any(o.get("verdict") == "fail" for o in orders.values()) else "pass"),
-    }
-    write_json_atomic(study_dir / "converge.json", study)
-    return study
+    return orders
 
 
 def format_study(study: Mapping[str, Any]) -> str:

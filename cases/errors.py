@@ -118,7 +118,7 @@ def check_store(history: str | Path) -> None:
     """Open the store once before any computing, so a broken one fails fast."""
     from contextlib import closing
 
-    from reports.store import open_store
+    from cases.store import open_store
 
     try:
         with closing(open_store(history)) as conn:

@@ -1,9 +1,8 @@
 """Interruption and re-recording for the command line (issue 18).
 
 ``stop_on_sigterm`` turns SIGTERM into the same ``KeyboardInterrupt`` as Ctrl-C, so both stop a
-command the same clean way. ``run_local`` runs the validation tasks in this process or in a pool
-of worker processes; on an interrupt it stops the workers at once (their checkpoints stay on
-disk) and re-raises, after which ``interrupted_validate`` marks each unfinished run folder with
+command the same clean way. After the executor (``cases.executor``) has stopped the workers of
+an interrupted ``validate``, ``interrupted_validate`` marks each unfinished run folder with
 ``interrupted.json``, prints the resume command and returns exit status 130. Runs that finished
 were recorded as each one finished. ``record_dir`` (``landslide-vv record DIR``) records the
 ``result.json`` of run folders that a failed store write left out of the history.
@@ -18,10 +17,8 @@ import shlex
 import signal
 import sys
 import threading
-from collections.abc import Callable, Iterator, Sequence
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from collections.abc import Iterator, Sequence
 from contextlib import closing, contextmanager
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Any
 
@@ -48,45 +45,6 @@ def stop_on_sigterm() -> Iterator[None]:
         signal.signal(signal.SIGTERM, previous)
 
 
-def _ignore_sigint() -> None:
-    # workers leave the decision to the parent, which stops them (a terminal's Ctrl-C reaches
-    # the whole process group)
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-
-
-def run_local(
-    calls: Sequence[tuple],
-    jobs: int,
-    task: Callable[..., dict],
-    done: Callable[[int, dict], None],
-) -> None:
-    """Run ``task(*call)`` for every call, one by one (``jobs == 1``) or in ``jobs`` spawned
-    worker processes; ``done(index, result)`` as each finishes. On KeyboardInterrupt the
-    workers are terminated (no run is left computing) and the interrupt is re-raised."""
-    if jobs == 1:
-        for k, call in enumerate(calls):
-            done(k, task(*call))
-        return
-    # spawn, not fork: a forked child of a process whose OpenMP threads already ran dies
-    pool = ProcessPoolExecutor(
-        max_workers=jobs, mp_context=get_context("spawn"), initializer=_ignore_sigint
-    )
-    try:
-        futures = {pool.submit(task, *c): k for k, c in enumerate(calls)}
-        for fut in as_completed(futures):
-            done(futures[fut], fut.result())
-    except BaseException:
-        processes = list(getattr(pool, "_processes", {}).values())
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in processes:
-            if proc.is_alive():
-                proc.terminate()
-        for proc in processes:
-            proc.join(timeout=10)
-        raise
-    pool.shutdown(wait=True)
-
-
 def resume_command(argv: Sequence[str]) -> str:
     args = list(argv)
     if "--resume" not in args:
@@ -105,7 +63,7 @@ def interrupted_validate(
 
     A run whose worker wrote its ``result.json`` just before it was stopped is recorded here."""
     from cases.harness import CHECKPOINT_FILE
-    from reports.store import record_result
+    from cases.store import record_result
 
     when = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
     marked = []
@@ -155,7 +113,7 @@ def clear_interrupted(out: Path) -> None:
 
 def record_dir(dirs: Sequence[str], history: str | None) -> int:
     """``landslide-vv record DIR ...``: record every ``result.json`` in or below each DIR."""
-    from reports.store import default_history_path, import_run_dirs, open_store, record_run
+    from cases.store import default_history_path, import_run_dirs, open_store, record_run
 
     store = history or default_history_path()
     for d in dirs:

@@ -19,11 +19,9 @@ from __future__ import annotations
 import datetime as _dt
 import json
 import math
-import os
 import re
 import sqlite3
 import sys
-import tempfile
 from collections.abc import Collection, Iterable, Mapping
 from contextlib import closing
 from dataclasses import dataclass, field, replace
@@ -31,10 +29,11 @@ from importlib import resources
 from pathlib import Path
 from typing import Any, TextIO
 
+from cases import store
 from cases.convergence import band_verdict
 from cases.harness import DEFAULT_RUNS
 from cases.registry import CATALOGUE
-from reports import store
+from solver.atomic_write import write_text_atomic
 
 REPO_ROOT = Path(__file__).resolve().parent.parent
 # package data of the reports package (its folder in a checkout)
@@ -185,20 +184,9 @@ def load_self_reference(path: str | Path = DEFAULT_SELF_REFERENCE) -> dict[str, 
 
 
 def _write_json_atomic(path: Path, payload: Mapping[str, Any]) -> None:
-    # Temp file in the same directory + fsync + os.replace: the gate never reads half a file,
-    # and a crash leaves the previous reference in place.
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
-    try:
-        with os.fdopen(fd, "w") as fh:
-            json.dump(payload, fh, indent=2, sort_keys=True, allow_nan=False)
-            fh.write("\n")
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    # atomic (solver.atomic_write): the gate never reads half a file, and a crash leaves the
+    # previous reference in place; sorted keys keep a re-bless diff small
+    write_text_atomic(path, json.dumps(payload, indent=2, sort_keys=True, allow_nan=False) + "\n")
 
 
 # Spread and bless -------------------------------------------------------------------------
@@ -608,7 +596,7 @@ def check(
 ) -> GateReport:
     """Compare results with self-references and thresholds.
 
-    ``latest`` are result dicts (from :func:`reports.store.latest_runs` or result.json files;
+    ``latest`` are result dicts (from :func:`cases.store.latest_runs` or result.json files;
     of several with one key the latest counts). ``tier`` restricts runs and references to
     one tier, so checking the smoke tier does not report standard references as missing;
     ``cases`` restricts both to those cases. Every row gets its kind (:data:`KINDS`).

@@ -17,7 +17,6 @@ import platform
 import socket
 import subprocess
 import sys
-import tempfile
 import time
 from collections.abc import Mapping
 from pathlib import Path
@@ -31,6 +30,7 @@ from cases.inputs import changed_inputs, input_digests
 from cases.limits import check_run
 from cases.scene_checks import check_bodies
 from cases.vtk import VtkSnapshots
+from solver.atomic_write import atomic_file
 from solver.diagnostics import SimulationError, conservation
 from solver.simulation import (
     Checkpoint,
@@ -141,21 +141,16 @@ def _jsonable(obj: Any) -> Any:
 
 
 def write_json_atomic(path: Path, payload: Mapping[str, Any]) -> None:
-    """Write JSON through a temporary file and rename, so a reader never sees half a file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".json")
-    with os.fdopen(fd, "w") as fh:
+    """Write a result-like payload as indented JSON (numpy scalars as numbers, non-finite
+    floats as null), atomically (solver.atomic_write)."""
+    with atomic_file(path) as fh:
         json.dump(_jsonable(payload), fh, indent=2, sort_keys=False)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
 
 
-def _write_csv_atomic(path: Path, frame: Any) -> None:
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=".tmp-", suffix=".csv")
-    os.close(fd)
-    frame.to_csv(tmp, index=False, float_format="%.10g")
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, path)
+def write_csv_atomic(path: Path, frame: Any) -> None:
+    """Write a pandas table as CSV (10 significant digits), atomically."""
+    with atomic_file(path) as fh:
+        frame.to_csv(fh, index=False, float_format="%.10g")
 
 
 def _discard(path: Path, err: CheckpointError) -> None:
@@ -214,6 +209,49 @@ def _add_failing_state(scene: Scene, err: SimulationError) -> None:
         )
 
 
+def _provenance(
+    digest: str, inputs: Mapping[str, Any], started: str, saved: Checkpoint | None
+) -> dict[str, Any]:
+    """What a result was made from, when, and on which machine (the end of result.json)."""
+    return {
+        "solver_version": solver.__version__,
+        "solver_fingerprint": solver_fingerprint(),
+        "git_commit": git_commit(),
+        "input_hash": digest,
+        "inputs": inputs,
+        "started_utc": started,
+        "resumed_at_t": saved.t if saved is not None else None,
+        "machine": {
+            "host": socket.gethostname(),
+            "platform": platform.platform(),
+            "cpus": os.cpu_count(),
+            # wall times are comparable only between runs on the same number of threads
+            "threads": solver.compute_threads(),
+        },
+    }
+
+
+def _simulate_resumable(
+    run: tuple, ckpt_path: Path, resume: bool, digest: str
+) -> tuple[Scene, list[Observer], RunSummary, str | None, Checkpoint | None]:
+    """:func:`_simulate` the ``run`` arguments, from the checkpoint of these inputs where
+    ``resume`` asks for it and one is there; also returns the checkpoint it started from."""
+    saved = None
+    if resume and ckpt_path.exists():
+        try:
+            saved = read_checkpoint(ckpt_path, tag=digest)
+        except CheckpointError as err:
+            _discard(ckpt_path, err)
+    try:
+        return (*_simulate(*run, saved), saved)
+    except CheckpointError as err:
+        if saved is None:
+            raise
+        # same inputs, other observers: --vtk is not in the input hash
+        _discard(ckpt_path, err)
+        return (*_simulate(*run, None), None)
+
+
 def recorded_result(case: Case, params: Mapping[str, Any], out_dir: Path) -> dict[str, Any] | None:
     """The ``result.json`` in ``out_dir`` if it was made from these inputs, else None."""
     path = Path(out_dir) / "result.json"
@@ -248,7 +286,7 @@ def run_case(
     inputs = input_digests(case)  # taken with the hash, before the run
     result_path = out_dir / "result.json"
     if not force and (old := recorded_result(case, params, out_dir)) is not None:
-        old["_reused"] = reuse_note(old)  # "_" keys stay out of the store (reports.store)
+        old["_reused"] = reuse_note(old)  # "_" keys stay out of the store (cases.store)
         return old
     if not (np.isfinite(checkpoint_every_s) and checkpoint_every_s >= 0.0):
         raise CaseError(f"checkpoint_every_s must be >= 0 s (0: never), got {checkpoint_every_s}")
@@ -261,29 +299,15 @@ def run_case(
     if checkpoint_every_s > 0.0:
         out_dir.mkdir(parents=True, exist_ok=True)
         checkpointing = Checkpointing(str(ckpt_path), checkpoint_every_s, tag=digest)
-    saved = None
-    if resume and ckpt_path.exists():
-        try:
-            saved = read_checkpoint(ckpt_path, tag=digest)
-        except CheckpointError as err:
-            _discard(ckpt_path, err)
     run = (case, params, out_dir, progress, vtk_every, checkpointing)
-    try:
-        scene, observers, summary, failure = _simulate(*run, saved)
-    except CheckpointError as err:
-        if saved is None:
-            raise
-        # same inputs, other observers: --vtk is not in the input hash
-        _discard(ckpt_path, err)
-        saved = None
-        scene, observers, summary, failure = _simulate(*run, None)
+    scene, observers, summary, failure, saved = _simulate_resumable(run, ckpt_path, resume, digest)
     wall = time.perf_counter() - t0
     n_particles, n_ghost = summary.n_fluid_initial, summary.n_ghost
     output = case.evaluate(params, scene, observers, summary)
     out_dir.mkdir(parents=True, exist_ok=True)
     files = {}
     for name, frame in output.tables.items():
-        _write_csv_atomic(out_dir / f"{name}.csv", frame)
+        write_csv_atomic(out_dir / f"{name}.csv", frame)
         files[name] = f"{name}.csv"
     result = {
         "case": case.name,
@@ -311,20 +335,7 @@ def run_case(
         "reference": output.reference,
         "notes": output.notes,
         "files": files,
-        "solver_version": solver.__version__,
-        "solver_fingerprint": solver_fingerprint(),
-        "git_commit": git_commit(),
-        "input_hash": digest,
-        "inputs": inputs,
-        "started_utc": started,
-        "resumed_at_t": saved.t if saved is not None else None,
-        "machine": {
-            "host": socket.gethostname(),
-            "platform": platform.platform(),
-            "cpus": os.cpu_count(),
-            # wall times are comparable only between runs on the same number of threads
-            "threads": solver.compute_threads(),
-        },
+        **_provenance(digest, inputs, started, saved),
     }
     write_json_atomic(result_path, result)
     ckpt_path.unlink(missing_ok=True)

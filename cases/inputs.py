@@ -32,9 +32,9 @@ import solver
 
 SOLVER_ROOT = Path(solver.__file__).resolve().parent
 CASES_ROOT = Path(__file__).resolve().parent
-# cases/ modules that only drive runs (the CLI) or judge or describe finished results (the
+# cases/ modules that only record, judge or describe finished results (the result store, the
 # gate, the acceptance criteria, the deviations); editing them changes no result.json.
-DRIVER_MODULES = frozenset({"cli.py", "gate.py", "criteria.py", "deviations.py", "__main__.py"})
+DRIVER_MODULES = frozenset({"store.py", "gate.py", "criteria.py", "deviations.py"})
 VERSIONED_PACKAGES = ("numpy", "numba", "llvmlite", "scipy", "pandas", "scikit-fem")
 
 

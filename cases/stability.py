@@ -1,8 +1,8 @@
 """Stability maps: short runs over grids of extreme settings, each point classified.
 
 ``landslide-vv stability CASE [--grid key=v1,v2,... ...]`` runs the cartesian product of a grid
-through :func:`cases.harness.run_case` (cached by input hash, written atomically) into
-``RUNS/<case>/stability-<tier>/<variant tag>/`` and classifies every point as
+through the executor (:func:`cases.executor.execute`; cached by input hash, written
+atomically) into ``RUNS/<case>/stability-<tier>/<variant tag>/`` and classifies every point as
 
 * ``unstable``: the run's own checks fired (non-finite value, density deviation beyond
   ``max_density_deviation``, speed beyond ``max_mach c0``, particles through a wall), or
@@ -18,13 +18,11 @@ seconds, fluid particle-steps). The named grids swept into a folder are recorded
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 import math
 import re
 import sys
-import time
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -34,9 +32,11 @@ import numpy as np
 import pandas as pd
 
 from cases.case import Case, CaseError
-from cases.harness import DEFAULT_RUNS, _write_csv_atomic, run_case, variant_tag, write_json_atomic
+from cases.executor import execute
+from cases.harness import variant_tag, write_csv_atomic, write_json_atomic
+from cases.plan import DEFAULT_OPTIONS, STABILITY, RunOptions, RunRequest, study_dir
 from cases.registry import get_case
-from solver.config import ConfigError, Numerics
+from solver.config import Numerics
 from solver.kernels import dw_array
 
 STABLE_ACCURATE = "stable-accurate"
@@ -45,7 +45,7 @@ UNSTABLE = "unstable"
 CLASSES = (STABLE_ACCURATE, STABLE_INACCURATE, UNSTABLE)
 
 MANIFEST = "grids.json"
-STABILITY_PREFIX = "stability-"
+STABILITY_PREFIX = f"{STABILITY}-"  # the folder of a sweep (cases.plan), as readers find it
 
 # RK4's stability interval on the imaginary axis: |1 + z + z^2/2 + z^3/6 + z^4/24| <= 1 for
 # z = i y exactly when |y| <= 2 sqrt(2).
@@ -162,7 +162,7 @@ def grid_name(grid: Mapping[str, Sequence[str]]) -> str:
 
 def stability_dir(runs_dir: str | Path, case_name: str, tier: str) -> Path:
     """Where a case's sweep at ``tier`` lives: ``RUNS/<case>/stability-<tier>``."""
-    return Path(runs_dir) / case_name / f"{STABILITY_PREFIX}{tier}"
+    return study_dir(runs_dir, case_name, STABILITY, tier)
 
 
 def grid_points(
@@ -182,8 +182,24 @@ def grid_points(
     return plan
 
 
-def _record_grids(root: Path, case: Case, tier: str, entries: Mapping[str, Any]) -> None:
-    """Merge the named grids into the folder's manifest (a grid re-swept replaces its entry)."""
+def _record_grids(
+    root: Path,
+    case: Case,
+    tier: str,
+    grids: Mapping[str, Mapping[str, Sequence[str]]],
+    base: Mapping[str, str],
+    points: Sequence[tuple[str, dict[str, str], str]],
+) -> None:
+    """Merge the named grids into the folder's manifest (a grid re-swept replaces its entry):
+    their axes, base settings and (grid point, run folder) pairs."""
+    entries = {
+        name: {
+            "axes": {k: [str(v) for v in vals] for k, vals in grid.items()},
+            "base_sets": dict(base),
+            "points": [{"params": c, "dir": tag} for g, c, tag in points if g == name],
+        }
+        for name, grid in grids.items()
+    }
     path = root / MANIFEST
     manifest = json.loads(path.read_text()) if path.exists() else {}
     manifest.update({"case": case.name, "tier": tier})
@@ -198,8 +214,7 @@ def sweep_grids(
     tier: str = "smoke",
     base_sets: Mapping[str, str] | None = None,
     runs_dir: str | Path,
-    force: bool = False,
-    progress: bool = False,
+    options: RunOptions = DEFAULT_OPTIONS,
 ) -> list[StabilityPoint]:
     """Sweep several named grids; a point they share is run (or forced) once."""
     base = dict(case.spec.stability.base_sets if base_sets is None else base_sets)
@@ -207,40 +222,30 @@ def sweep_grids(
     # Resolve every point before running any, so a bad key costs no simulation.
     plans = {name: grid_points(case, grid, tier, base) for name, grid in grids.items()}
     root = stability_dir(runs_dir, case.name, tier)
-    tags = {
-        name: [variant_tag(case, params, tier) for _, params in plan]
+    # (grid name, grid point, run folder name) of every point; the folder names its run
+    points = [
+        (name, combo, variant_tag(case, params, tier))
         for name, plan in plans.items()
-    }
-    _record_grids(
-        root,
-        case,
-        tier,
-        {
-            name: {
-                "axes": {k: [str(v) for v in vals] for k, vals in grids[name].items()},
-                "base_sets": base,
-                "points": [
-                    {"params": combo, "dir": tag}
-                    for (combo, _), tag in zip(plan, tags[name], strict=True)
-                ],
-            }
-            for name, plan in plans.items()
-        },
-    )
-    done: set[str] = set()
-    points = []
-    for name, plan in plans.items():
-        for (combo, params), tag in zip(plan, tags[name], strict=True):
-            out = root / tag
-            result = run_case(
-                case, params, out, tier=tier, force=force and tag not in done, progress=progress
-            )
-            done.add(tag)
-            point = point_from_result(result, grid=name, params=combo, run_dir=out)
-            points.append(point)
-            if progress:
-                print(f"[stability {name}] {_line(point)}", file=sys.stderr, flush=True)
-    return points
+        for combo, params in plan
+    ]
+    _record_grids(root, case, tier, grids, base, points)
+    requests: dict[str, RunRequest] = {}
+    for _, combo, tag in points:
+        requests.setdefault(tag, RunRequest.of(case, tier, root / tag, sets={**base, **combo}))
+    tags = list(requests)
+
+    def done(k: int, result: Mapping[str, Any]) -> None:
+        if options.progress:
+            for name, combo, tag in points:
+                if tag == tags[k]:
+                    point = point_from_result(result, grid=name, params=combo, run_dir=root / tag)
+                    print(f"[stability {name}] {_line(point)}", file=sys.stderr, flush=True)
+
+    results = dict(zip(tags, execute(list(requests.values()), options, done=done), strict=True))
+    return [
+        point_from_result(results[tag], grid=name, params=combo, run_dir=root / tag)
+        for name, combo, tag in points
+    ]
 
 
 def sweep(
@@ -250,8 +255,7 @@ def sweep(
     tier: str = "smoke",
     base_sets: Mapping[str, str] | None = None,
     runs_dir: str | Path,
-    force: bool = False,
-    progress: bool = False,
+    options: RunOptions = DEFAULT_OPTIONS,
     name: str | None = None,
 ) -> list[StabilityPoint]:
     """Run the cartesian product of ``grid`` (key -> value strings) and classify each point.
@@ -266,8 +270,7 @@ def sweep(
         tier=tier,
         base_sets=base_sets,
         runs_dir=runs_dir,
-        force=force,
-        progress=progress,
+        options=options,
     )
 
 
@@ -412,7 +415,7 @@ def write_map(points: Sequence[StabilityPoint], path: str | Path) -> Path:
     """Write the points as CSV (atomically) and return the path."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    _write_csv_atomic(path, map_frame(points))
+    write_csv_atomic(path, map_frame(points))
     return path
 
 
@@ -449,8 +452,9 @@ def summary_table(points: Sequence[StabilityPoint]) -> str:
     )
 
 
-# Command line -----------------------------------------------------------------------------------
+# Grids from the command line -------------------------------------------------------------------
 def parse_grid(items: Sequence[str]) -> dict[str, list[str]]:
+    """``--grid KEY=V1,V2,...`` options as a grid (key -> value strings)."""
     grid: dict[str, list[str]] = {}
     for item in items:
         key, sep, values = item.partition("=")
@@ -458,77 +462,3 @@ def parse_grid(items: Sequence[str]) -> dict[str, list[str]]:
             raise CaseError(f"--grid expects key=v1,v2,..., got {item!r}")
         grid[key.strip()] = [v.strip() for v in values.split(",")]
     return grid
-
-
-def add_stability_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register ``stability`` on the ``landslide-vv`` sub-command parsers."""
-    p = subparsers.add_parser(
-        "stability",
-        help="stability map: sweep short runs over extreme settings and classify each point",
-        description=__doc__.split("\n\n")[0],
-    )
-    p.add_argument("case")
-    p.add_argument(
-        "--grid",
-        action="append",
-        default=[],
-        metavar="KEY=V1,V2,...",
-        help="one axis of a single grid (repeat for more axes; one value = a fixed setting); "
-        "none: the case's default grids. The case's base settings (the hydrostatic start "
-        "for the column) apply unless a grid key overrides them",
-    )
-    p.add_argument("--tier", default="smoke")
-    p.add_argument(
-        "--out",
-        "--runs",
-        dest="runs",
-        default=str(DEFAULT_RUNS),
-        help="runs folder the sweep writes under (--runs: the old name)",
-    )
-    p.add_argument("--force", action="store_true", help="recompute even if inputs match")
-    p.add_argument("--quiet", action="store_true")
-    return p
-
-
-def cmd_stability(args: argparse.Namespace) -> int:
-    """Sweep, print the table and the CFL limit, write ``map.csv``: 0, or 2 for bad input."""
-    try:
-        case = get_case(args.case)
-        if args.grid:
-            grid = parse_grid(args.grid)
-            grids: Mapping[str, Mapping[str, Sequence[str]]] = {grid_name(grid): grid}
-        elif case.spec.stability.grids:
-            grids = case.spec.stability.grids
-        else:
-            raise CaseError(f"case {case.name!r} has no default stability grid; give --grid")
-        t0 = time.perf_counter()
-        points = sweep_grids(
-            case,
-            grids,
-            tier=args.tier,
-            runs_dir=args.runs,
-            force=args.force,
-            progress=not args.quiet,
-        )
-    except (CaseError, ConfigError) as err:
-        print(f"landslide-vv: error: {err}", file=sys.stderr)
-        return 2
-    elapsed = time.perf_counter() - t0
-    unique = {p.run_dir: p for p in points}.values()
-    # The CSV is the folder's whole map (every grid swept into it), as the report draws it.
-    out = write_map(
-        recorded_points(args.runs, case.name, args.tier),
-        stability_dir(args.runs, case.name, args.tier) / "map.csv",
-    )
-    print(summary_table(points))
-    sentence = limit_sentence(points)
-    if sentence:
-        print(sentence)
-    counts = ", ".join(f"{sum(p.classification == c for p in points)} {c}" for c in CLASSES)
-    print(
-        f"{len(points)} point(s), {len(unique)} run(s): {counts}; recorded cost "
-        f"{sum(p.wall_s for p in unique):.0f} s wall, "
-        f"{sum(p.particle_steps for p in unique):.3g} particle-steps "
-        f"(this sweep took {elapsed:.0f} s) -> {out}"
-    )
-    return 0

@@ -12,30 +12,24 @@ options), which is the only error a case without data has. The study is written 
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 import math
 import sys
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pandas as pd
 
-from cases.case import Case, CaseError, parse_sets
-from cases.harness import (
-    DEFAULT_RUNS,
-    recorded_result,
-    run_case,
-    stale_result,
-    variant_tag,
-    write_json_atomic,
-)
+from cases.case import Case, CaseError
+from cases.executor import execute
+from cases.harness import DEFAULT_RUNS, recorded_result, stale_result, write_json_atomic
 from cases.metrics import nrmse_range
-from cases.registry import get_case
-from cases.stability import grid_points, parse_grid
+from cases.plan import DEFAULT_OPTIONS, RunOptions, RunRequest, run_dir
+from cases.stability import grid_points
 
 
 def profile_difference(
@@ -92,6 +86,42 @@ def resolution_orders(chain: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     return out
 
 
+@dataclass(frozen=True)
+class TradePoint:
+    """One planned point of a trade study: its dx, grid point and run."""
+
+    dx: float
+    combo: dict[str, str]
+    request: RunRequest
+
+
+def plan_trade(
+    case: Case,
+    grid: Mapping[str, Sequence[str]],
+    dxs: Sequence[float],
+    *,
+    tier: str,
+    sets: Mapping[str, str],
+    reference: Mapping[str, str] | None,
+    runs_dir: Path,
+) -> list[TradePoint]:
+    """Every (dx, grid point), finest dx last, each in the folder ``landslide-vv run`` would
+    write it to; bad input raises CaseError before any run."""
+    if not dxs:
+        raise CaseError("a trade study needs at least one --dx")
+    if any(not (d > 0.0 and math.isfinite(d)) for d in dxs):
+        raise CaseError(f"every dx must be a positive length in metres, got {list(dxs)}")
+    combos = [c for c, _ in grid_points(case, grid, tier, sets)]
+    if reference and not any(_matches(c, reference) for c in combos):
+        raise CaseError(f"reference {dict(reference)} is not a point of the grid {dict(grid)}")
+    plan = []
+    for dx, combo in itertools.product(sorted(dxs, reverse=True), combos):
+        request = RunRequest.of(case, tier, Path(), sets={**sets, **combo}, dx=dx)
+        out = run_dir(runs_dir, case, tier, request.params())
+        plan.append(TradePoint(dx, combo, replace(request, out=out)))
+    return plan
+
+
 def trade_study(
     case: Case,
     grid: Mapping[str, Sequence[str]],
@@ -102,8 +132,7 @@ def trade_study(
     reference: Mapping[str, str] | None = None,
     runs_dir: str | Path = DEFAULT_RUNS,
     name: str = "default",
-    force: bool = False,
-    progress: bool = False,
+    options: RunOptions = DEFAULT_OPTIONS,
     run_missing: bool = True,
 ) -> dict[str, Any]:
     """Run every (dx, grid point) and return (and write) the study.
@@ -113,52 +142,28 @@ def trade_study(
     ``run_missing=False`` only points already recorded (same input hash) enter the study, the
     others are listed as ``not-run``: a costly point can be left out and said so.
     """
-    if not dxs:
-        raise CaseError("a trade study needs at least one --dx")
-    if any(not (d > 0.0 and math.isfinite(d)) for d in dxs):
-        raise CaseError(f"every dx must be a positive length in metres, got {list(dxs)}")
     base = {k: str(v) for k, v in (sets or {}).items()}
-    combos = [c for c, _ in grid_points(case, grid, tier, base)]
-    if reference and not any(_matches(c, reference) for c in combos):
-        raise CaseError(f"reference {dict(reference)} is not a point of the grid {dict(grid)}")
-    # resolve every point before running any, so a bad key costs no simulation
-    plan = [
-        (dx, combo, case.resolve(tier, dx=dx, sets={**base, **combo}))
-        for dx, combo in itertools.product(sorted(dxs, reverse=True), combos)
-    ]
     runs_dir = Path(runs_dir)
-    points = []
-    for k, (dx, combo, params) in enumerate(plan, 1):
-        out = runs_dir / case.name / tier / variant_tag(case, params, tier)
-        if progress:
-            print(f"[trade {k}/{len(plan)}] dx={dx:g} {combo}", file=sys.stderr, flush=True)
-        result = (
-            run_case(case, params, out, tier=tier, force=force, progress=progress)
-            if run_missing
-            else recorded_result(case, params, out)
-        )
-        points.append(_point(dx, combo, out, params, result, case.spec.trade_metrics))
-        if result is None and (stale := stale_result(case, params, out)) is not None:
-            # a run of other inputs is not this point: say so rather than use or hide it
-            old, changed = stale
-            points[-1]["note"] = (
-                f"recorded at commit {str(old.get('git_commit', 'unknown'))[:10]} "
-                f"({str(old.get('started_utc', '?'))[:10]}) with other inputs "
-                f"({', '.join(changed)} changed); not used"
+    plan = plan_trade(case, grid, dxs, tier=tier, sets=base, reference=reference, runs_dir=runs_dir)
+
+    def announce(k: int, _: Mapping[str, Any]) -> None:
+        if options.progress:
+            print(
+                f"[trade {k + 1}/{len(plan)}] dx={plan[k].dx:g} {plan[k].combo}",
+                file=sys.stderr,
+                flush=True,
             )
-    ref_point = None
-    if reference:
-        finest = min(dxs)
-        ref_point = next(
-            p for p in points if p["dx"] == finest and _matches(p["params"], reference)
+
+    if run_missing:
+        results: list[Mapping[str, Any] | None] = list(
+            execute([p.request for p in plan], options, done=announce)
         )
-        ref_profiles = Path(ref_point["run_dir"]) / "profiles.csv"
-        if ref_point["status"] == "ok" and ref_profiles.exists():
-            ref_frame = pd.read_csv(ref_profiles)
-            for p in points:
-                path = Path(p["run_dir"]) / "profiles.csv"
-                if p is not ref_point and p["status"] != "not-run" and path.exists():
-                    p["metrics"].update(profile_difference(pd.read_csv(path), ref_frame))
+    else:
+        results = [recorded_result(case, p.request.params(), p.request.out) for p in plan]
+    points = [
+        _point(p, result, case.spec.trade_metrics) for p, result in zip(plan, results, strict=True)
+    ]
+    ref_point = _compare_with_reference(points, reference, min(dxs)) if reference else None
     resolution = {}
     if reference:
         chain = sorted(
@@ -181,27 +186,39 @@ def trade_study(
     return study
 
 
+def _compare_with_reference(
+    points: Sequence[dict[str, Any]], reference: Mapping[str, str], finest: float
+) -> dict[str, Any]:
+    """Add every point's profile error against the reference point (the ``reference``
+    options at the finest dx) to its metrics; returns the reference point."""
+    ref_point = next(p for p in points if p["dx"] == finest and _matches(p["params"], reference))
+    ref_profiles = Path(ref_point["run_dir"]) / "profiles.csv"
+    if ref_point["status"] == "ok" and ref_profiles.exists():
+        ref_frame = pd.read_csv(ref_profiles)
+        for p in points:
+            path = Path(p["run_dir"]) / "profiles.csv"
+            if p is not ref_point and p["status"] != "not-run" and path.exists():
+                p["metrics"].update(profile_difference(pd.read_csv(path), ref_frame))
+    return ref_point
+
+
 def _point(
-    dx: float,
-    combo: Mapping[str, str],
-    out: Path,
-    params: Mapping[str, Any],
-    result: Mapping[str, Any] | None,
-    metrics: Sequence[str],
+    planned: TradePoint, result: Mapping[str, Any] | None, metrics: Sequence[str]
 ) -> dict[str, Any]:
     """One point of the study: its cost and errors, or ``not-run`` where ``result`` is None."""
     r = result or {}
     t_reached = float(r.get("t_reached") or 0.0)
     limiters = r.get("dt_limiters") or {}
     wall = r.get("wall_s", math.nan)
-    return {
-        "dx": dx,
-        "params": dict(combo),
+    out = planned.request.out
+    point = {
+        "dx": planned.dx,
+        "params": dict(planned.combo),
         "run_dir": str(out),
         "status": r.get("status", "not-run"),
         "n_particles": r.get("n_particles", 0),
         "n_steps": r.get("n_steps", 0),
-        "t_end": params["t_end"],
+        "t_end": planned.request.params()["t_end"],
         "t_reached": t_reached,
         "wall_s": wall,
         "wall_s_per_simulated_s": wall / t_reached if t_reached else math.nan,
@@ -211,6 +228,17 @@ def _point(
         "solver_fingerprint": r.get("solver_fingerprint", ""),
         "git_commit": r.get("git_commit", ""),
     }
+    if result is None and (
+        stale := stale_result(planned.request.case, planned.request.params(), out)
+    ):
+        # a run of other inputs is not this point: say so rather than use or hide it
+        old, changed = stale
+        point["note"] = (
+            f"recorded at commit {str(old.get('git_commit', 'unknown'))[:10]} "
+            f"({str(old.get('started_utc', '?'))[:10]}) with other inputs "
+            f"({', '.join(changed)} changed); not used"
+        )
+    return point
 
 
 def trade_dir(runs_dir: str | Path, case_name: str, tier: str, name: str = "default") -> Path:
@@ -246,76 +274,3 @@ def format_study(study: Mapping[str, Any]) -> str:
         if p.get("note")
     ]
     return "\n".join(lines)
-
-
-# Command line -----------------------------------------------------------------------------------
-def add_trade_parser(subparsers: Any) -> argparse.ArgumentParser:
-    """Register ``trade`` on the ``landslide-vv`` sub-command parsers."""
-    p = subparsers.add_parser(
-        "trade",
-        help="accuracy against cost over a grid of numerical options and resolutions",
-        description=__doc__.split("\n\n")[0],
-    )
-    p.add_argument("case")
-    p.add_argument("--dx", type=float, nargs="+", help="resolutions (default: the case's study)")
-    p.add_argument("--grid", action="append", default=[], metavar="KEY=V1,V2,...")
-    p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument(
-        "--reference",
-        action="append",
-        default=None,
-        metavar="KEY=VALUE",
-        help="options of the reference point at the finest dx (profile error against it)",
-    )
-    p.add_argument("--tier")
-    p.add_argument("--name", default="default")
-    p.add_argument(
-        "--out",
-        "--runs",
-        dest="runs",
-        default=str(DEFAULT_RUNS),
-        help="runs folder the study writes under (--runs: the old name)",
-    )
-    p.add_argument("--force", action="store_true", help="recompute even if inputs match")
-    p.add_argument(
-        "--recorded-only",
-        action="store_true",
-        help="run nothing: study only the points already recorded (others listed as not-run)",
-    )
-    p.add_argument("--quiet", action="store_true")
-    return p
-
-
-def cmd_trade(args: argparse.Namespace) -> int:
-    """Run the study and print its table: 0, or 2 for bad input."""
-    try:
-        case = get_case(args.case)
-        default = case.spec.trade
-        grid = parse_grid(args.grid) if args.grid else (default.grid if default else None)
-        dxs = args.dx or (default.dx if default else None)
-        if not grid or not dxs:
-            raise CaseError(f"case {case.name!r} has no default trade study; give --grid and --dx")
-        sets = {**(default.sets if default and not args.grid else {}), **parse_sets(args.set)}
-        reference = (
-            parse_sets(args.reference, "--reference")
-            if args.reference is not None
-            else (default.reference if default and not args.grid else None)
-        )
-        study = trade_study(
-            case,
-            grid,
-            dxs,
-            tier=args.tier or (default.tier if default else "standard"),
-            sets=sets,
-            reference=reference,
-            runs_dir=args.runs,
-            name=args.name,
-            force=args.force,
-            progress=not args.quiet,
-            run_missing=not args.recorded_only,
-        )
-    except CaseError as err:
-        print(f"landslide-vv: error: {err}", file=sys.stderr)
-        return 2
-    print(format_study(study))
-    return 0

@@ -7,7 +7,6 @@ collection that ParaView opens as a time series.
 
 from __future__ import annotations
 
-import os
 from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
@@ -15,6 +14,7 @@ from xml.sax.saxutils import quoteattr
 
 import numpy as np
 
+from solver.atomic_write import write_text_atomic
 from solver.simulation import Observer, ParticleView
 
 
@@ -45,9 +45,7 @@ def write_vtp(path: Path, view: ParticleView) -> None:
         f"{_data_array('id', view.ids.astype(np.int64))}"
         "</PointData></Piece></PolyData></VTKFile>\n"
     )
-    tmp = path.with_suffix(".vtp.tmp")
-    tmp.write_text(xml)
-    os.replace(tmp, path)
+    write_text_atomic(path, xml)
 
 
 class VtkSnapshots(Observer):
@@ -71,9 +69,7 @@ class VtkSnapshots(Observer):
             f'<?xml version="1.0"?>\n<VTKFile type="Collection" version="0.1">'
             f"<Collection>{entries}</Collection></VTKFile>\n"
         )
-        tmp = self.directory / f"{self.prefix}.pvd.tmp"
-        tmp.write_text(pvd)
-        os.replace(tmp, self.directory / f"{self.prefix}.pvd")
+        write_text_atomic(self.directory / f"{self.prefix}.pvd", pvd)
 
     def state(self) -> dict[str, Any]:
         # the files are on disk already; a resumed run numbers on and keeps them in the index

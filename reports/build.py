@@ -5,13 +5,12 @@ from __future__ import annotations
 import datetime as _dt
 import html
 import json
-import os
-import tempfile
 from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
 from cases import deviations
+from cases.store import default_history_path
 from reports.figures import (
     channel_flows,
     convergence,
@@ -24,7 +23,7 @@ from reports.figures import (
     verdicts,
 )
 from reports.figures.common import table
-from reports.store import default_history_path
+from solver.atomic_write import write_text_atomic
 
 FIGURE_SECTIONS = {
     "stratified-column": stratified_column.section,
@@ -197,9 +196,5 @@ def build_site(
     )
     site_dir.mkdir(parents=True, exist_ok=True)
     index = site_dir / "index.html"
-    fd, tmp = tempfile.mkstemp(dir=site_dir, suffix=".html")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(page)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, index)
+    write_text_atomic(index, page)
     return index

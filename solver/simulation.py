@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from .atomic_write import atomic_file
 from .config import ConfigError, Numerics, Phase, Physics
 from .diagnostics import (
     EnergyMonitor,
@@ -277,12 +278,8 @@ def _plain(obj: object) -> object:
 def _write_checkpoint(path: str, arrays: Mapping[str, np.ndarray], meta: Mapping) -> None:
     """One ``.npz`` through a temporary file and a rename: a reader never sees half a file."""
     blob = np.frombuffer(json.dumps(meta, default=_plain).encode(), dtype=np.uint8)
-    tmp = f"{path}.tmp"
-    with open(tmp, "wb") as fh:
+    with atomic_file(path, "wb") as fh:
         np.savez(fh, meta=blob, **arrays)
-        fh.flush()
-        os.fsync(fh.fileno())
-    os.replace(tmp, path)
 
 
 def _require_state(observers: Sequence[Observer]) -> None:

@@ -4,7 +4,7 @@ import json
 
 import pytest
 
-from cases.cli import main
+from cli.main import main
 
 
 @pytest.mark.parametrize(
@@ -68,7 +68,7 @@ def test_list_shows_tiers_with_particle_counts(capsys, tmp_path):
 
 
 def test_list_prints_the_measured_wall_time_of_a_tier_run_at_its_own_size(capsys, tmp_path):
-    from reports.store import record_result
+    from cases.store import record_result
     from tests.test_store import make_result
 
     hist = tmp_path / "h.sqlite"

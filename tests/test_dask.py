@@ -6,8 +6,8 @@ from contextlib import closing
 
 import pytest
 
-from cases.cli import main
-from reports.store import open_store
+from cases.store import open_store
+from cli.main import main
 
 distributed = pytest.importorskip("distributed")
 dask = pytest.importorskip("dask")

@@ -11,8 +11,7 @@ from typing import Any
 
 import pytest
 
-from cases import gate
-from reports import store
+from cases import gate, store
 
 KEY = "stratified-column|smoke|default"
 STRAT = "stratified-column|standard|density_diffusion=incremental_same_phase"

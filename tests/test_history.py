@@ -3,8 +3,8 @@
 
 from contextlib import closing
 
-from cases.cli import main
-from reports import store
+from cases import store
+from cli.main import main
 from reports.figures import history
 
 

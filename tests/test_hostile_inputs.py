@@ -1,6 +1,6 @@
 """Hostile and clumsy input (issue 18): a catalogue of bad command lines and case files, each
 refused with exit 2, a message naming the problem and no traceback, run in-process
-(``cases.cli.main``); and fault injection (kill -9 and --resume, SIGINT and SIGTERM during
+(``cli.main.main``); and fault injection (kill -9 and --resume, SIGINT and SIGTERM during
 ``validate``, a corrupt, locked or full history, a read-only runs folder) on smoke scenes.
 
 Every row of the issue's table has a test here, named in its comment.
@@ -25,15 +25,15 @@ import numpy as np
 import pytest
 
 import cases.errors
-import reports.store
+import cases.store
 from cases import harness, limits, references
-from cases.cli import main
 from cases.registry import get_case
+from cli.main import main
 
 REPO = Path(__file__).resolve().parent.parent
 RIGID = REPO / "cases" / "catalogue" / "rigid_block_incline.toml"
 RIGID_CSV = REPO / "cases" / "catalogue" / "rigid_block_incline_exact.csv"
-CLI = [sys.executable, "-m", "cases.cli"]
+CLI = [sys.executable, "-m", "cli"]
 BLOCK = "polygon = [[0.4, 2.7], [0.72, 2.46], [0.84, 2.62], [0.52, 2.86]]"
 
 
@@ -511,7 +511,7 @@ def test_a_real_read_only_file_system_and_a_real_full_disk(tmpfs, tmp_path, caps
     )
     assert_clean_error(rc, out, err, rf"{ro}/h: the history store cannot be opened or created")
     full = tmpfs("size=256k")
-    reports.store.open_store(full / "h.sqlite").close()
+    cases.store.open_store(full / "h.sqlite").close()
     fd = os.open(full / "fill", os.O_WRONLY | os.O_CREAT)
     try:
         with pytest.raises(OSError, match="No space left"):
@@ -588,7 +588,7 @@ def test_a_store_that_fails_after_the_run_keeps_the_result_and_says_how_to_recor
     def full(*args, **kw):
         raise sqlite3.OperationalError("database or disk is full")
 
-    monkeypatch.setattr("cases.cli.record_result", full)
+    monkeypatch.setattr("cli.run.record_result", full)
     rc, out, err = run_cli(
         ["run", "poiseuille", "--out", str(out_dir), "--history", str(hist)], capsys
     )
@@ -628,10 +628,10 @@ def test_disk_full_while_writing_the_result_exits_2_naming_the_path(tmp_path, ca
 
 def test_a_locked_history_exits_2_saying_so(tmp_path, capsys, monkeypatch):
     hist = tmp_path / "h.sqlite"
-    reports.store.open_store(hist).close()
+    cases.store.open_store(hist).close()
     holder = sqlite3.connect(hist, isolation_level=None)
     holder.execute("BEGIN EXCLUSIVE")
-    monkeypatch.setattr(reports.store, "BUSY_TIMEOUT_S", 0.2)
+    monkeypatch.setattr(cases.store, "BUSY_TIMEOUT_S", 0.2)
     try:
         run_dir = tmp_path / "r"
         run_dir.mkdir()

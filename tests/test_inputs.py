@@ -96,7 +96,7 @@ def test_a_driver_module_edit_recomputes_nothing(tmp_path, cases_copy, data_copy
     case = get_case("poiseuille")
     out = tmp_path / "run"
     _run(case, out)
-    _append(cases_copy / "cli.py", "\n# edited\n")
+    _append(cases_copy / "store.py", "\n# edited\n")
     _append(cases_copy / "gate.py", "\n# edited\n")
     assert _reused(case, out)
 
@@ -105,7 +105,7 @@ def test_driver_modules_are_not_reached_from_the_cases():
     # DRIVER_MODULES are left out of the hash on the ground that no case imports them: check
     code = (
         "import sys, cases.registry, cases.harness, cases.convergence, cases.stability, "
-        "cases.trade; bad = [m for m in ('cases.cli', 'cases.gate', 'cases.criteria', "
+        "cases.trade; bad = [m for m in ('cases.store', 'cases.gate', 'cases.criteria', "
         "'cases.deviations') "
         "if m in sys.modules]; print(bad); sys.exit(1 if bad else 0)"
     )

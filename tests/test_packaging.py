@@ -30,7 +30,7 @@ def test_wheel_holds_reference_data_self_references_recorded_runs_and_commit(tmp
         "cases/thresholds.json",
         "cases/catalogue/rigid_block_incline_exact.csv",
         "cases/BUILD_COMMIT",
-        "cases/__main__.py",
+        "cli/__main__.py",
     }
     assert expected <= names, sorted(expected - names)
     n_csv = sum(n.startswith("reference_data/") and n.endswith(".csv") for n in names)
@@ -38,8 +38,8 @@ def test_wheel_holds_reference_data_self_references_recorded_runs_and_commit(tmp
 
 
 def test_version_names_the_commit_and_python_m_works(capsys):
-    from cases.cli import main
     from cases.harness import git_commit
+    from cli.main import main
 
     with pytest.raises(SystemExit) as exit_info:
         main(["--version"])
@@ -47,13 +47,13 @@ def test_version_names_the_commit_and_python_m_works(capsys):
     out = capsys.readouterr().out
     assert out.startswith("landslide-vv ") and f"(commit {git_commit()})" in out
     proc = subprocess.run(
-        [sys.executable, "-m", "cases", "--version"], capture_output=True, text=True, cwd=REPO
+        [sys.executable, "-m", "cli", "--version"], capture_output=True, text=True, cwd=REPO
     )
     assert proc.returncode == 0 and proc.stdout == out
 
 
 def test_out_is_the_output_flag_and_the_old_names_still_work(tmp_path):
-    from cases.cli import main
+    from cli.main import main
 
     runs = tmp_path / "runs"
     runs.mkdir()
@@ -66,7 +66,7 @@ def test_out_is_the_output_flag_and_the_old_names_still_work(tmp_path):
 def test_every_option_has_a_help_line_and_every_command_an_example(monkeypatch):
     import argparse
 
-    from cases import cli
+    from cli import main as cli
 
     seen = {}
 

@@ -23,12 +23,12 @@ import pytest
 from playwright.sync_api import Error as PlaywrightError
 from playwright.sync_api import sync_playwright
 
+from cases import store
 from cases.convergence import converge
 from cases.declarative import load_case_file
 from cases.harness import run_case
 from cases.registry import get_case
 from cases.stability import sweep_grids
-from reports import store
 from reports.build import FIGURE_SECTIONS, build_site
 from reports.figures import common
 from reports.figures import history as history_figure
@@ -126,7 +126,7 @@ def site(tmp_path_factory: pytest.TempPathFactory) -> Site:
         store.record_result(result, history)
         earlier = {**result, "started_utc": "2000-01-01T00:00:00+00:00", "git_commit": "0" * 40}
         store.record_result(earlier, history)
-    converge(cases[0], [0.01, 0.005], tier="smoke", runs_dir=runs, progress=False)
+    converge(cases[0], [0.01, 0.005], tier="smoke", runs_dir=runs)
     sweep_grids(cases[1], {"c0": {"c0": ["2", "4"]}}, runs_dir=runs)
 
     # Count the figures as the builder makes them: every figure module draws through svg().

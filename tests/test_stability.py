@@ -15,8 +15,6 @@ from cases.stability import (
     STABLE_INACCURATE,
     UNSTABLE,
     acoustic_limit,
-    add_stability_parser,
-    cmd_stability,
     point_from_result,
     rk4_acoustic_cfl_limit,
     stability_dir,
@@ -24,6 +22,7 @@ from cases.stability import (
     sweep_grids,
     write_map,
 )
+from cli import stability as stability_command
 from reports.build import load_runs
 from reports.figures.stability import is_sweep_run, section
 
@@ -177,8 +176,8 @@ def test_map_csv_and_report_section_from_the_result_files(runs, points, tmp_path
 
 def _cli(argv):
     sub = argparse.ArgumentParser().add_subparsers(dest="command")
-    add_stability_parser(sub)
-    return cmd_stability(sub.choices["stability"].parse_args(argv))
+    stability_command.add_parser(sub)
+    return stability_command.run(sub.choices["stability"].parse_args(argv))
 
 
 @pytest.mark.parametrize(

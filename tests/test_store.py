@@ -1,4 +1,4 @@
-"""Tests of the SQLite result store (reports.store) with synthetic results, no simulations."""
+"""Tests of the SQLite result store (cases.store) with synthetic results, no simulations."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from reports import store
+from cases import store
 
 
 def make_result(
@@ -158,7 +158,7 @@ def test_open_retries_a_busy_database_and_gives_up_at_the_timeout(
 def test_default_path_and_env_override(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     monkeypatch.delenv(store.ENV_HISTORY, raising=False)
     assert store.default_history_path() == store.REPO_ROOT / "reports" / "history.sqlite"
-    assert (store.REPO_ROOT / "reports" / "store.py").is_file()
+    assert (store.REPO_ROOT / "cases" / "store.py").is_file()
     monkeypatch.setenv(store.ENV_HISTORY, str(tmp_path / "elsewhere.sqlite"))
     assert store.default_history_path() == tmp_path / "elsewhere.sqlite"
     store.open_store().close()

@@ -12,7 +12,7 @@ import threading
 from contextlib import closing
 from pathlib import Path
 
-from reports import store
+from cases import store
 from tests.test_store import make_result
 
 N_WORKERS = 4

@@ -7,9 +7,9 @@ import pandas as pd
 import pytest
 
 from cases.case import CaseError
-from cases.cli import main
 from cases.registry import get_case
 from cases.trade import profile_difference, resolution_orders, trade_study
+from cli.main import main
 from reports.figures import trade as trade_figure
 
 

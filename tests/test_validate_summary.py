@@ -3,8 +3,9 @@
 import pytest
 
 import cases.criteria as criteria
-from cases.cli import main, validate_summary
 from cases.criteria import Criterion, ExpectedFailure
+from cli.main import main
+from cli.validate import validate_summary
 
 
 @pytest.fixture(scope="module")

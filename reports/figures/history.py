@@ -20,8 +20,8 @@ from typing import Any
 
 import matplotlib.pyplot as plt
 
+from cases.store import metric_history, open_store
 from reports.figures.common import svg
-from reports.store import metric_history, open_store
 
 # The metrics a nightly reader looks at first, per case; the first one present is drawn.
 KEY_METRICS = (

@@ -1,0 +1,45 @@
+"""``landslide-vv converge``: a case at several dx and the observed order of its errors."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+from typing import Any
+
+from cases.case import parse_sets
+from cases.convergence import converge, format_study
+from cases.limits import add_limit_arguments, check_run
+from cases.registry import get_case
+from cli.common import add_runs_folder, add_sets, run_options
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    p = sub.add_parser("converge", help="run a case at several dx and fit the observed order")
+    p.add_argument("case")
+    p.add_argument("--dx", type=float, nargs="+", required=True)
+    p.add_argument("--tier", default="standard")
+    p.add_argument("--variant")
+    add_sets(p)
+    add_runs_folder(p)
+    p.add_argument("--force", action="store_true")
+    p.add_argument("--quiet", action="store_true")
+    add_limit_arguments(p)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    case = get_case(args.case)
+    sets = parse_sets(args.set)
+    for dx in args.dx:  # every resolution's size before the first one runs
+        check_run(case, case.resolve(args.tier, dx=dx, variant=args.variant, sets=sets))
+    study = converge(
+        case,
+        args.dx,
+        tier=args.tier,
+        runs_dir=Path(args.runs),
+        sets=sets,
+        variant=args.variant,
+        options=run_options(args),
+    )
+    print(format_study(study))
+    return 0
