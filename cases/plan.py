@@ -92,7 +92,20 @@ def study_dir(runs_dir: str | Path, case_name: str, study: str, tier: str) -> Pa
     return Path(runs_dir) / case_name / f"{study}-{tier}"
 
 
+def plain_run(
+    case: Case,
+    tier: str,
+    runs_dir: str | Path,
+    *,
+    sets: Mapping[str, Any] | None = None,
+    dx: float | None = None,
+    variant: str | None = None,
+) -> RunRequest:
+    """A run in its plain folder, ``RUNS/<case>/<tier>/<variant tag of its parameters>``."""
+    request = RunRequest.of(case, tier, Path(), sets=sets, dx=dx, variant=variant)
+    return replace(request, out=run_dir(runs_dir, case, tier, request.params()))
+
+
 def plan_matrix(case: Case, tier: str, runs_dir: Path) -> list[RunRequest]:
     """The validation matrix of ``case`` at ``tier``: one plain run per entry."""
-    requests = [RunRequest.of(case, tier, Path(), sets=entry) for entry in case.matrix(tier)]
-    return [replace(r, out=run_dir(runs_dir, case, tier, r.params())) for r in requests]
+    return [plain_run(case, tier, runs_dir, sets=entry) for entry in case.matrix(tier)]

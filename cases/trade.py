@@ -1,8 +1,8 @@
 """Accuracy against cost: one case over a grid of numerical options and resolutions.
 
 ``landslide-vv trade CASE --dx D1 D2 --grid eta_max=1e2,1e3,1e4 --grid
-viscous_integrator=explicit,rkl2`` runs every point through the harness (cached by input hash,
-in the same folders as ``landslide-vv run``), then records for each point its cost (wall time,
+viscous_integrator=explicit,rkl2`` runs every point through the executor (cached by input
+hash, in the same folders as ``landslide-vv run``), then records for each point its cost (wall time,
 wall time per simulated second, particle-steps, the time-step limiter that dominated) and its
 error: the case's own error metrics against data, and, where the case writes slide profiles, the
 profile error against a reference point of the same study (the finest dx with the reference
@@ -17,7 +17,7 @@ import json
 import math
 import sys
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -28,7 +28,7 @@ from cases.case import Case, CaseError
 from cases.executor import execute
 from cases.harness import DEFAULT_RUNS, recorded_result, stale_result, write_json_atomic
 from cases.metrics import nrmse_range
-from cases.plan import DEFAULT_OPTIONS, RunOptions, RunRequest, run_dir
+from cases.plan import DEFAULT_OPTIONS, TRADE, RunOptions, RunRequest, plain_run, study_dir
 from cases.stability import grid_points
 
 
@@ -114,12 +114,10 @@ def plan_trade(
     combos = [c for c, _ in grid_points(case, grid, tier, sets)]
     if reference and not any(_matches(c, reference) for c in combos):
         raise CaseError(f"reference {dict(reference)} is not a point of the grid {dict(grid)}")
-    plan = []
-    for dx, combo in itertools.product(sorted(dxs, reverse=True), combos):
-        request = RunRequest.of(case, tier, Path(), sets={**sets, **combo}, dx=dx)
-        out = run_dir(runs_dir, case, tier, request.params())
-        plan.append(TradePoint(dx, combo, replace(request, out=out)))
-    return plan
+    return [
+        TradePoint(dx, combo, plain_run(case, tier, runs_dir, sets={**sets, **combo}, dx=dx))
+        for dx, combo in itertools.product(sorted(dxs, reverse=True), combos)
+    ]
 
 
 def trade_study(
@@ -242,7 +240,8 @@ def _point(
 
 
 def trade_dir(runs_dir: str | Path, case_name: str, tier: str, name: str = "default") -> Path:
-    return Path(runs_dir) / case_name / f"trade-{tier}" / name
+    """``RUNS/<case>/trade-<tier>/<name>``: the folder of a study's ``trade.json``."""
+    return study_dir(runs_dir, case_name, TRADE, tier) / name
 
 
 def load_studies(runs_dir: str | Path) -> list[dict[str, Any]]:

@@ -90,6 +90,12 @@ def add_runs_folder(parser: argparse.ArgumentParser, help_text: str | None = Non
     parser.add_argument("--out", "--runs", dest="runs", default=str(DEFAULT_RUNS), help=help_text)
 
 
+def add_force_and_quiet(parser: argparse.ArgumentParser, force_help: str | None = None) -> None:
+    """``--force`` (recompute) and ``--quiet`` (no progress), as every command that runs has."""
+    parser.add_argument("--force", action="store_true", help=force_help)
+    parser.add_argument("--quiet", action="store_true")
+
+
 def add_history(parser: argparse.ArgumentParser, help_text: str | None = None) -> None:
     parser.add_argument(
         "--history", help=help_text or "result store (default reports/history.sqlite)"

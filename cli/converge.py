@@ -10,7 +10,7 @@ from cases.case import parse_sets
 from cases.convergence import converge, format_study
 from cases.limits import add_limit_arguments, check_run
 from cases.registry import get_case
-from cli.common import add_runs_folder, add_sets, run_options
+from cli.common import add_force_and_quiet, add_runs_folder, add_sets, run_options
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -21,8 +21,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--variant")
     add_sets(p)
     add_runs_folder(p)
-    p.add_argument("--force", action="store_true")
-    p.add_argument("--quiet", action="store_true")
+    add_force_and_quiet(p)
     add_limit_arguments(p)
     return p
 

@@ -19,11 +19,12 @@ from cases.errors import (
 from cases.executor import execute
 from cases.harness import CHECKPOINT_FILE, DEFAULT_RUNS
 from cases.limits import add_limit_arguments, check_run
-from cases.plan import RunRequest, run_dir
+from cases.plan import plain_run
 from cases.store import default_history_path, record_result
 from cli.common import (
     add_case_options,
     add_checkpoint_arguments,
+    add_force_and_quiet,
     add_history,
     add_reference_dirs,
     load_case,
@@ -37,8 +38,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--case-file", metavar="PATH", help="a TOML case file instead of a case name")
     add_case_options(p, tier="smoke")
     p.add_argument("--out")
-    p.add_argument("--force", action="store_true", help="recompute even if inputs match")
-    p.add_argument("--quiet", action="store_true")
+    add_force_and_quiet(p, "recompute even if inputs match")
     add_history(p)
     p.add_argument("--vtk", type=float, metavar="DT", help="also write VTK snapshots every DT s")
     add_checkpoint_arguments(p)
@@ -64,18 +64,19 @@ def print_result(result: dict, out: Path) -> None:
 
 def run(args: argparse.Namespace) -> int:
     case = load_case(args.case, args.case_file)
-    request = RunRequest.of(
-        case, args.tier, Path(), sets=parse_sets(args.set), dx=args.dx, variant=args.variant
+    request = plain_run(
+        case, args.tier, DEFAULT_RUNS, sets=parse_sets(args.set), dx=args.dx, variant=args.variant
     )
-    params = request.params()
-    out = Path(args.out) if args.out else run_dir(DEFAULT_RUNS, case, args.tier, params)
+    if args.out:
+        request = replace(request, out=Path(args.out))
+    out, params = request.out, request.params()
     check_run(case, params)  # size and step bounds before a folder is made (cases/limits.py)
     # the environment's faults before any computing (cases/errors.py)
     ensure_writable_dir(out, "--out DIR")
     history = args.history or default_history_path()
     check_store(history)
     try:
-        (result,) = execute([replace(request, out=out)], run_options(args))
+        (result,) = execute([request], run_options(args))
     except KeyboardInterrupt:
         ckpt = out / CHECKPOINT_FILE
         hint = f"; --resume continues from {ckpt}" if ckpt.exists() else ""

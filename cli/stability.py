@@ -23,7 +23,7 @@ from cases.stability import (
     sweep_grids,
     write_map,
 )
-from cli.common import add_runs_folder, run_options
+from cli.common import add_force_and_quiet, add_runs_folder, run_options
 from solver.config import ConfigError
 
 
@@ -46,8 +46,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--tier", default="smoke")
     add_runs_folder(p, "runs folder the sweep writes under (--runs: the old name)")
-    p.add_argument("--force", action="store_true", help="recompute even if inputs match")
-    p.add_argument("--quiet", action="store_true")
+    add_force_and_quiet(p, "recompute even if inputs match")
     add_limit_arguments(p)
     return p
 

@@ -12,7 +12,7 @@ from cases.limits import add_limit_arguments
 from cases.registry import get_case
 from cases.stability import parse_grid
 from cases.trade import format_study, trade_study
-from cli.common import add_runs_folder, add_sets, run_options
+from cli.common import add_force_and_quiet, add_runs_folder, add_sets, run_options
 
 
 def add_parser(sub: Any) -> argparse.ArgumentParser:
@@ -36,13 +36,12 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--tier")
     p.add_argument("--name", default="default")
     add_runs_folder(p, "runs folder the study writes under (--runs: the old name)")
-    p.add_argument("--force", action="store_true", help="recompute even if inputs match")
+    add_force_and_quiet(p, "recompute even if inputs match")
     p.add_argument(
         "--recorded-only",
         action="store_true",
         help="run nothing: study only the points already recorded (others listed as not-run)",
     )
-    p.add_argument("--quiet", action="store_true")
     add_limit_arguments(p)
     return p
 

@@ -27,6 +27,7 @@ from cli.common import (
     CASE_FILE_HELP,
     DEFAULT_SITE,
     add_checkpoint_arguments,
+    add_force_and_quiet,
     add_history,
     add_reference_dirs,
     add_runs_folder,
@@ -44,12 +45,11 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--case-file", action="append", default=[], metavar="PATH", help=CASE_FILE_HELP)
     add_runs_folder(p)
     p.add_argument("--site", default=str(DEFAULT_SITE))
-    p.add_argument("--force", action="store_true")
+    add_force_and_quiet(p)
     p.add_argument("--no-report", action="store_true")
     p.add_argument(
         "--no-stability", action="store_true", help="skip the default stability maps (smoke tier)"
     )
-    p.add_argument("--quiet", action="store_true")
     add_history(p)
     p.add_argument(
         "--jobs",

@@ -12,6 +12,7 @@ from typing import Any
 import pytest
 
 from cases import gate, store
+from solver import atomic_write
 
 KEY = "stratified-column|smoke|default"
 STRAT = "stratified-column|standard|density_diffusion=incremental_same_phase"
@@ -277,7 +278,8 @@ def test_bless_writes_atomically_and_keeps_other_tiers(
     def fail_replace(src: str, dst: str) -> None:
         raise OSError("disk full")
 
-    monkeypatch.setattr(gate.os, "replace", fail_replace)
+    # the one atomic write of the suite (solver.atomic_write) fails at its rename
+    monkeypatch.setattr(atomic_write.os, "replace", fail_replace)
     with pytest.raises(OSError, match="disk full"):
         gate.bless([make_result(p_relerr_mean_P1=1.0)], path)
     assert path.read_text() == before
