@@ -6,8 +6,6 @@ import datetime as _dt
 import html
 import importlib
 import json
-import os
-import tempfile
 from collections import defaultdict
 from collections.abc import Callable
 from pathlib import Path
@@ -15,6 +13,7 @@ from typing import Any
 
 from cases import deviations
 from cases.registry import CATALOGUE
+from cases.store import default_history_path
 from reports.figures import (
     convergence,
     history,
@@ -23,7 +22,7 @@ from reports.figures import (
     verdicts,
 )
 from reports.figures.common import table
-from reports.store import default_history_path
+from solver.atomic_write import write_text_atomic
 
 
 def _figure_sections() -> dict[str, Callable[[list[dict[str, Any]]], str]]:
@@ -199,9 +198,5 @@ def build_site(
     )
     site_dir.mkdir(parents=True, exist_ok=True)
     index = site_dir / "index.html"
-    fd, tmp = tempfile.mkstemp(dir=site_dir, suffix=".html")
-    with os.fdopen(fd, "w") as fh:
-        fh.write(page)
-    os.chmod(tmp, 0o644)
-    os.replace(tmp, index)
+    write_text_atomic(index, page)
     return index
