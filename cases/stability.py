@@ -248,32 +248,6 @@ def sweep_grids(
     ]
 
 
-def sweep(
-    case: Case,
-    grid: Mapping[str, Sequence[str]],
-    *,
-    tier: str = "smoke",
-    base_sets: Mapping[str, str] | None = None,
-    runs_dir: str | Path,
-    options: RunOptions = DEFAULT_OPTIONS,
-    name: str | None = None,
-) -> list[StabilityPoint]:
-    """Run the cartesian product of ``grid`` (key -> value strings) and classify each point.
-
-    ``base_sets`` (``--set`` strings) apply to every point, the grid's own keys override them;
-    ``None`` means the case's ``spec.stability.base_sets``. ``name`` labels the grid in the
-    folder's manifest (default :func:`grid_name`).
-    """
-    return sweep_grids(
-        case,
-        {name or grid_name(grid): grid},
-        tier=tier,
-        base_sets=base_sets,
-        runs_dir=runs_dir,
-        options=options,
-    )
-
-
 def _manifest_points(
     root: Path, result_of: Callable[[Path], Mapping[str, Any] | None]
 ) -> list[StabilityPoint]:
