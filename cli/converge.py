@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from cases.case import parse_sets
+from cases.case import CaseError, parse_sets
 from cases.convergence import converge, format_study
 from cases.limits import add_limit_arguments, check_run
 from cases.registry import get_case
@@ -16,7 +16,12 @@ from cli.common import add_force_and_quiet, add_runs_folder, add_sets, run_optio
 def add_parser(sub: Any) -> argparse.ArgumentParser:
     p = sub.add_parser("converge", help="run a case at several dx and fit the observed order")
     p.add_argument("case")
-    p.add_argument("--dx", type=float, nargs="+", required=True)
+    p.add_argument(
+        "--dx",
+        type=float,
+        nargs="+",
+        help="the resolutions (default: the case's convergence study at --tier)",
+    )
     p.add_argument("--tier", default="standard")
     p.add_argument("--variant")
     add_sets(p)
@@ -28,12 +33,19 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     case = get_case(args.case)
+    dxs = args.dx or case.spec.convergence.dx.get(args.tier)
+    if not dxs:
+        declared = ", ".join(case.spec.convergence.dx) or "none"
+        raise CaseError(
+            f"case {case.name!r} declares no convergence study at tier {args.tier!r} (declared "
+            f"tiers: {declared}); give --dx"
+        )
     sets = parse_sets(args.set)
-    for dx in args.dx:  # every resolution's size before the first one runs
+    for dx in dxs:  # every resolution's size before the first one runs
         check_run(case, case.resolve(args.tier, dx=dx, variant=args.variant, sets=sets))
     study = converge(
         case,
-        args.dx,
+        dxs,
         tier=args.tier,
         runs_dir=Path(args.runs),
         sets=sets,

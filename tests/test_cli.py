@@ -146,3 +146,9 @@ def test_validate_runs_matrix_convergence_and_stability_map_then_reports(tmp_pat
     stamp = {p: p.stat().st_mtime for p in runs.rglob("result.json")}
     assert main(argv) == 0
     assert stamp == {p: p.stat().st_mtime for p in runs.rglob("result.json")}
+
+
+def test_converge_defaults_to_the_declared_study_and_says_when_there_is_none(tmp_path, capsys):
+    # hydrostatic-tank declares no convergence study: without --dx there is nothing to run
+    assert main(["converge", "hydrostatic-tank", "--out", str(tmp_path)]) == 2
+    assert "declares no convergence study at tier 'standard'" in capsys.readouterr().err
