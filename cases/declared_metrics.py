@@ -19,7 +19,7 @@ from cases.case import CaseOutput
 from cases.hydrostatic import TankHydrostatics
 from cases.metrics import relative_error_stats
 from cases.probes import PressureProbes, Snapshots, WaveGauges, sample_times
-from cases.schema import BODY_QUANTITIES, CSV_METRICS, HYDROSTATIC, CaseDefinition, MetricSpec
+from cases.schema import CSV_METRICS, HYDROSTATIC, CaseDefinition, MetricSpec
 from solver.simulation import Observer, RunSummary, Scene
 
 # Slack for reference times at the ends of the run, which a unit conversion may put a rounding
@@ -181,8 +181,7 @@ def _body_tables(
     for body_series in spec.body_series.values():
         b = names.index(body_series.body)
         rows = history[on_grid & (history["body"] == b)]
-        values = BODY_QUANTITIES[body_series.quantity][1]
-        frame[body_series.column] = values(rows, scene.bodies[b].centroid)
+        frame[body_series.column] = body_series.values(rows, scene.bodies[b].centroid)
     return history, pd.DataFrame(frame, columns=columns)
 
 
@@ -196,26 +195,44 @@ def _score(
     notes: list[str],
 ) -> float:
     """One metric, or NaN with a note when the run does not provide what it needs."""
-    if metric.reference != HYDROSTATIC:
-        curve = spec.references[metric.reference]
-        if len(t) < 2 or curve.x[0] < t[0] - TIME_TOL_S or curve.x[-1] > t[-1] + TIME_TOL_S:
-            reached = float(t[-1]) if len(t) else 0.0
-            notes.append(
-                f"metric {metric.name} is NaN: references.{metric.reference} spans t in "
-                f"[{curve.x[0]:g}, {curve.x[-1]:g}] s, the run's series [0, {reached:g}] s"
-            )
-            return math.nan
+    t_end = params["t_end"] if metric.t_end is None else metric.t_end
     # The metric functions reject what they cannot score (non-finite model values, an
     # empty window): a run its checks stopped still gets a result, with the reason.
     try:
         if metric.reference == HYDROSTATIC:
-            window = (metric.t_start, params["t_end"])
-            stats = relative_error_stats(t, value, sampled_exact, window)
+            stats = relative_error_stats(t, value, sampled_exact, (metric.t_start, t_end))
             return stats.mean if metric.kind == "relerr_mean" else stats.max
-        return CSV_METRICS[metric.kind](np.interp(curve.x, t, value), curve.y)
+        x, y = _reference_window(spec, metric, t, t_end, notes)
+        return CSV_METRICS[metric.kind](np.interp(x, t, value), y)
     except ValueError as err:
         notes.append(f"metric {metric.name} is NaN: {err}")
         return math.nan
+
+
+def _reference_window(
+    spec: CaseDefinition, metric: MetricSpec, t: np.ndarray, t_end: float, notes: list[str]
+) -> tuple[np.ndarray, np.ndarray]:
+    """The reference points inside the metric's window and the run's series span (a note
+    when the reference reaches beyond the run); ValueError with fewer than two."""
+    curve = spec.references[metric.reference]
+    reached = (float(t[0]), float(t[-1])) if len(t) else (0.0, 0.0)
+    lo = max(metric.t_start, reached[0]) - TIME_TOL_S
+    hi = min(t_end, reached[1]) + TIME_TOL_S
+    inside = (curve.x >= lo) & (curve.x <= hi)
+    span = f"references.{metric.reference} spans t in [{curve.x[0]:g}, {curve.x[-1]:g}] s"
+    run = f"the run's series [{reached[0]:g}, {reached[1]:g}] s"
+    if np.count_nonzero(inside) < 2:
+        raise ValueError(f"{span}, {run}: fewer than two reference times in the window")
+    # reference times the declared window asks for (to its end, or the reference's without
+    # one) that the run does not reach
+    asked_end = math.inf if metric.t_end is None else metric.t_end
+    outside = (curve.x >= metric.t_start - TIME_TOL_S) & (curve.x <= asked_end) & ~inside
+    if outside.any():
+        notes.append(
+            f"metric {metric.name} is scored over t in [{curve.x[inside][0]:g}, "
+            f"{curve.x[inside][-1]:g}] s only: {span}, {run}"
+        )
+    return curve.x[inside], curve.y[inside]
 
 
 def _on_grid(t: np.ndarray, grid: np.ndarray) -> np.ndarray:

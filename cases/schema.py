@@ -147,8 +147,9 @@ meaning those of ``solver.config.Numerics`` (1.25, 1.0, 0.1, 0.1, 2.0, 0.01, 5e-
 ``dt`` (s > 0, default 0.01)    sample interval of the probes, gauges and body series
 ``snapshot_times`` (array of s, default ``[]``)  particle snapshots (``snapshots.csv``); the
     final time is always taken too (``particles_final.csv``)
-``gauge_band`` (m > 0, default ``still_water_level``)  a gauge searches its surface within
-    ``still_water_level +- (gauge_band + 4 dx)`` (a kernel support more), every dx/20
+``gauge_band`` (m > 0)  a gauge searches its surface within ``still_water_level +- (gauge_band
+    + 4 dx)`` (a kernel support more), every dx/20; default the domain's reach from the level,
+    ``max(still_water_level - y_min, y_max - still_water_level)``, so any level works, 0 too
 ``gauge_phases`` (array of Newtonian or granular phase names, default all)  the particles a
     gauge's kernel sum counts
 ``[outputs.pressure_probes]``  ``<name> = [x, y]`` (m, inside the domain): Shepard-interpolated
@@ -161,8 +162,11 @@ meaning those of ``solver.config.Numerics`` (1.25, 1.0, 0.1, 0.1, 2.0, 0.01, 5e-
     region, required) and ``quantity`` (required): ``"x"``, ``"y"`` (centroid, m), ``"angle"``
     (rad, counter-clockwise from the start), ``"u"``, ``"v"`` (centroid velocity, m/s),
     ``"omega"`` (rad/s), ``"displacement"`` (distance of the centroid from its start, m),
-    ``"speed"`` (m/s); column ``<quantity>_<name>_<unit>`` of ``body_series.csv`` (units
-    ``m``, ``rad``, ``m_s``, ``rad_s``). With bodies, ``body_history.csv`` holds every step
+    ``"travel_x"``, ``"travel_y"`` (x and y of the centroid less their start, m), ``"speed"``
+    (m/s); ``marker = [dx, dy]`` (m, default ``[0, 0]``) follows the point of the body that
+    starts at that offset from its centroid instead (position and velocity of that point; the
+    angle and omega are the body's); column ``<quantity>_<name>_<unit>`` of ``body_series.csv``
+    (units ``m``, ``rad``, ``m_s``, ``rad_s``). With bodies, ``body_history.csv`` holds every step
     of every body (``solver.rigid_coupling.RigidCoupler.rows``, with ``t`` and ``name``).
 
 ``[references.<name>]`` (``"hydrostatic"`` is reserved)
@@ -187,10 +191,13 @@ x_offset``), ``x_units``, ``y_units``, ``provenance`` (str, default ""). Times m
     only): ``"relerr_mean"``, ``"relerr_max"`` of |p - p_exact| / |p_exact| over
     ``[t_start, t_end]`` (``cases.metrics.relative_error_stats``), ``p_exact`` the exact state
     of ``domain.tank`` (as for the hydrostatic start) sampled with the probe's own weights.
-``t_start`` (s, default 0)      start of the window; only with ``"hydrostatic"``
+``t_start``, ``t_end`` (s, default 0 and the end of the run)  the window the metric scores:
+    reference times (or, with ``"hydrostatic"``, sample times) inside it. A reference that
+    outlasts the run (or starts before its series) is scored over the overlap, and the result's
+    notes say over which times.
 ``name`` (str, default ``<kind>_<series>_<reference>``)  the metric's key in ``result.json``
-A metric whose window the run did not reach, or whose model values are not finite, is NaN and
-the result's notes say why.
+A metric with fewer than two reference points in its window and the run's span, or whose model
+values are not finite, is NaN and the result's notes say why.
 
 ``[variants.<name>]``  parameter overrides (flat keys, below) selected with ``--variant``.
 
@@ -303,17 +310,39 @@ GRANULAR_REQUIRED = ("d_s", "rho_grain")
 WET_REGIMES = ("submerged", "wetting")
 SLIDE, PLANAR = "slide", "planar"
 MOTIONS = (SLIDE, PLANAR)
-# Body series: quantity -> (unit in the column name, values from the body's history rows and
-# its initial centroid).
-BODY_QUANTITIES: dict[str, tuple[str, Callable[[pd.DataFrame, np.ndarray], np.ndarray]]] = {
-    "x": ("m", lambda h, c: h["x_m"].to_numpy()),
-    "y": ("m", lambda h, c: h["y_m"].to_numpy()),
-    "angle": ("rad", lambda h, c: h["angle_rad"].to_numpy()),
-    "u": ("m_s", lambda h, c: h["u_m_s"].to_numpy()),
-    "v": ("m_s", lambda h, c: h["v_m_s"].to_numpy()),
-    "omega": ("rad_s", lambda h, c: h["omega_rad_s"].to_numpy()),
-    "displacement": ("m", lambda h, c: np.hypot(h["x_m"] - c[0], h["y_m"] - c[1]).to_numpy()),
-    "speed": ("m_s", lambda h, c: np.hypot(h["u_m_s"], h["v_m_s"]).to_numpy()),
+
+
+def marker_track(history: pd.DataFrame, marker: tuple[float, float]) -> dict[str, np.ndarray]:
+    """Position and velocity of a point fixed in a body, ``marker`` from its initial centroid
+    in the body frame (which is the world frame at t = 0): ``r = c + R(angle) m`` and
+    ``v = v_c + omega x (R m)``."""
+    angle = history["angle_rad"].to_numpy()
+    cos, sin = np.cos(angle), np.sin(angle)
+    mx, my = cos * marker[0] - sin * marker[1], sin * marker[0] + cos * marker[1]
+    omega = history["omega_rad_s"].to_numpy()
+    return {
+        "x": history["x_m"].to_numpy() + mx,
+        "y": history["y_m"].to_numpy() + my,
+        "u": history["u_m_s"].to_numpy() - omega * my,
+        "v": history["v_m_s"].to_numpy() + omega * mx,
+    }
+
+
+# Body series: quantity -> (unit in the column name, values from the marker's track and the
+# marker's initial position).
+BODY_QUANTITIES: dict[
+    str, tuple[str, Callable[[dict[str, np.ndarray], np.ndarray], np.ndarray]]
+] = {
+    "x": ("m", lambda m, r0: m["x"]),
+    "y": ("m", lambda m, r0: m["y"]),
+    "angle": ("rad", lambda m, r0: m["angle"]),
+    "u": ("m_s", lambda m, r0: m["u"]),
+    "v": ("m_s", lambda m, r0: m["v"]),
+    "omega": ("rad_s", lambda m, r0: m["omega"]),
+    "displacement": ("m", lambda m, r0: np.hypot(m["x"] - r0[0], m["y"] - r0[1])),
+    "travel_x": ("m", lambda m, r0: m["x"] - r0[0]),
+    "travel_y": ("m", lambda m, r0: m["y"] - r0[1]),
+    "speed": ("m_s", lambda m, r0: np.hypot(m["u"], m["v"])),
 }
 CSV_METRICS: dict[str, Callable[[np.ndarray, np.ndarray], float]] = {
     "rmse": rmse,
@@ -537,6 +566,16 @@ class BodySeries:
     name: str
     body: str
     quantity: str
+    marker: tuple[float, float] = (0.0, 0.0)
+
+    def values(self, history: pd.DataFrame, centroid0: np.ndarray) -> np.ndarray:
+        """The series from the body's history rows and its initial centroid."""
+        track = {
+            **marker_track(history, self.marker),
+            "angle": history["angle_rad"].to_numpy(),
+            "omega": history["omega_rad_s"].to_numpy(),
+        }
+        return BODY_QUANTITIES[self.quantity][1](track, centroid0 + np.asarray(self.marker))
 
     @property
     def column(self) -> str:
@@ -552,6 +591,7 @@ class MetricSpec:
     series: str
     reference: str
     t_start: float
+    t_end: float | None = None  # None: the end of the run
 
 
 @dataclass(frozen=True)
@@ -708,10 +748,8 @@ def _read_metrics(
             if series not in probes:
                 raise t.error("series", "a pressure probe for reference = 'hydrostatic'", series)
             kind = t.text("kind", choices=HYDROSTATIC_METRICS)
-            t_start = t.number("t_start", "s", 0.0)
         else:
             kind = t.text("kind", choices=CSV_METRICS)
-            t_start = 0.0
             # The normalised errors are undefined for a flat or zero reference: say so now.
             try:
                 CSV_METRICS[kind](references[reference].y, references[reference].y)
@@ -720,11 +758,15 @@ def _read_metrics(
                     f"{source}: {t.key('kind')} = {kind!r} cannot be computed against "
                     f"references.{reference}: {err}"
                 ) from None
+        t_start = t.number("t_start", "s", 0.0, minimum=0.0)
+        t_end = t.number("t_end", "s", None, minimum=0.0) if t.has("t_end") else None
+        if t_end is not None and not t_end > t_start:
+            raise t.error("t_end", f"a time > t_start = {t_start:g} s", t_end)
         name = t.text("name", f"{kind}_{series}_{reference}")
         t.close()
         if any(m.name == name for m in out):
             raise t.error("name", "unique among the metrics", name)
-        out.append(MetricSpec(name, kind, series, reference, t_start))
+        out.append(MetricSpec(name, kind, series, reference, t_start, t_end))
     return tuple(out)
 
 
@@ -1013,7 +1055,10 @@ def _read_outputs(
                 f"{top.source}: missing required key 'still_water_level': expected the height "
                 "of the still water surface (m), which outputs.wave_gauges measure from"
             )
-        band = out.number("gauge_band", "m", params.defaults["still_water_level"], positive=True)
+        # by default the whole domain above and below the level (which may be 0 or negative)
+        level = params.defaults["still_water_level"]
+        reach = max(level - domain[2], domain[3] - level)
+        band = out.number("gauge_band", "m", reach, positive=True)
         params.add("gauge_band", "outputs.gauge_band", band)
         if out.has("gauge_phases"):
             names = out.raw("gauge_phases", "an array of phase names")
@@ -1034,8 +1079,9 @@ def _read_outputs(
             )
         body = table.text("body", choices=bodies)
         quantity = table.text("quantity", choices=BODY_QUANTITIES)
+        marker = table.point("marker") if table.has("marker") else (0.0, 0.0)
         table.close()
-        body_series[name] = BodySeries(name, body, quantity)
+        body_series[name] = BodySeries(name, body, quantity, marker)
     out.close()
     return _Outputs(probes, gauges, gauge_phases, body_series)
 

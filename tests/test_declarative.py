@@ -15,6 +15,7 @@ from cases.declarative import CaseFileError, discover, load_case_file
 from cases.harness import run_case
 from cases.references import ReferenceDataError
 from cases.registry import discover as discover_case_folders
+from cases.schema import BodySeries, marker_track
 from solver.config import Granular, Physics
 from solver.pore_pressure import hydrostatic_pore_density
 from solver.rigid import ConstrainedSlide, PlanarContact, body_particles
@@ -601,7 +602,7 @@ MALFORMED_RIGID = {
     "series-unknown-key": (
         'quantity = "speed"',
         'quantity = "speed"\nunits = "m/s"',
-        ["unknown key 'outputs.body_series.U.units'", "body, quantity"],
+        ["unknown key 'outputs.body_series.U.units'", "body, marker, quantity"],
     ),
     "series-named-like-nothing": (
         'series = "S"',
@@ -701,3 +702,68 @@ def test_the_numerics_of_the_python_cases_are_case_file_keys(tmp_path):
         load_case_file(
             edited(tmp_path, TANK_FILE, 'viscous_wall = "free_slip"', 'viscous_integrator = "x"')
         )
+
+
+def test_a_reference_that_outlasts_the_run_is_scored_over_the_overlap(tmp_path):
+    # the exact table runs to 1 s; a run to 0.5 s is scored on its 11 points up to 0.5 s
+    block = load_case_file(RIGID_FILE)
+    params = block.resolve("smoke", sets={"t_end": "0.5"})
+    result = run_case(block, params, tmp_path / "run", tier="smoke", progress=False)
+    assert np.isfinite(result["metrics"]["body_displacement_max_abs_error_m"])
+    assert any("scored over t in [0, 0.5] s only" in n for n in result["notes"])
+
+
+def test_a_metric_window_picks_its_reference_times(tmp_path):
+    path = edited(
+        tmp_path,
+        RIGID_FILE,
+        'name = "body_speed_max_abs_error_m_s"',
+        'name = "body_speed_max_abs_error_m_s"\nt_start = 0.5\nt_end = 0.4',
+    )
+    with pytest.raises(CaseFileError, match=r"t_end must be a time > t_start = 0.5 s"):
+        load_case_file(path)
+    late = edited(
+        tmp_path,
+        RIGID_FILE,
+        'name = "body_speed_max_abs_error_m_s"',
+        'name = "body_speed_max_abs_error_m_s"\nt_start = 0.5',
+        name="late.toml",
+    )
+    case = load_case_file(late)
+    params = case.resolve("smoke", sets={"t_end": "0.3"})
+    result = run_case(case, params, tmp_path / "late", tier="smoke", progress=False)
+    # the window starts after the run ended: nothing to score, and the notes say why
+    assert math.isnan(result["metrics"]["body_speed_max_abs_error_m_s"])
+    assert any("fewer than two reference times in the window" in n for n in result["notes"])
+
+
+def test_a_body_marker_follows_a_point_of_the_rotating_body():
+    # a body spinning at omega about its fixed centroid: the marker at (1, 0) runs on the unit
+    # circle, with velocity omega x r
+    t = np.linspace(0.0, 1.0, 11)
+    omega = 2.0
+    history = pd.DataFrame(
+        {
+            "x_m": 0.0 * t,
+            "y_m": 0.0 * t,
+            "angle_rad": omega * t,
+            "u_m_s": 0.0 * t,
+            "v_m_s": 0.0 * t,
+            "omega_rad_s": omega + 0.0 * t,
+        }
+    )
+    track = marker_track(history, (1.0, 0.0))
+    np.testing.assert_allclose(track["x"], np.cos(omega * t), atol=1e-15)
+    np.testing.assert_allclose(track["y"], np.sin(omega * t), atol=1e-15)
+    np.testing.assert_allclose(track["u"], -omega * np.sin(omega * t), atol=1e-15)
+    np.testing.assert_allclose(track["v"], omega * np.cos(omega * t), atol=1e-15)
+    travel = BodySeries("M", "block", "travel_x", (1.0, 0.0)).values(history, np.zeros(2))
+    np.testing.assert_allclose(travel, np.cos(omega * t) - 1.0, atol=1e-15)
+
+
+def test_a_still_water_level_of_zero_gets_a_gauge_band(tmp_path):
+    # the default band was the level itself, so a level at y = 0 made it 0 and the file failed
+    path = edited(tmp_path, CASE_FILE, "still_water_level = 0.1", "still_water_level = 0.0")
+    params = load_case_file(path).resolve("smoke")
+    assert params["gauge_band"] == 0.15  # the domain reaches from y = 0 to 0.15 m
+    assert load_case_file(CASE_FILE).resolve("smoke")["gauge_band"] == pytest.approx(0.1)
