@@ -30,6 +30,7 @@ from cases.inputs import changed_inputs, input_digests
 from cases.limits import check_run
 from cases.scene_checks import check_bodies
 from cases.vtk import VtkSnapshots
+from solver import jit_cache
 from solver.atomic_write import atomic_file
 from solver.diagnostics import SimulationError, conservation
 from solver.simulation import (
@@ -158,6 +159,12 @@ def _discard(path: Path, err: CheckpointError) -> None:
     path.unlink(missing_ok=True)
 
 
+COMPILING_NOTE = (
+    "compiling the solver's kernels (the first run after an install or a solver change: about "
+    "a minute on 2 cores before step 1, once; `landslide-vv warm` compiles them ahead)"
+)
+
+
 def _simulate(
     case: Case,
     params: Mapping[str, Any],
@@ -177,6 +184,8 @@ def _simulate(
     if vtk_every:
         n = int(np.floor(params["t_end"] / vtk_every + 1e-9))
         extra.append(VtkSnapshots(np.arange(n + 1) * vtk_every, out_dir / "vtk"))
+    if progress and not jit_cache.is_warm():
+        print(COMPILING_NOTE, file=sys.stderr, flush=True)
     try:
         summary = simulate(
             scene,
@@ -191,6 +200,8 @@ def _simulate(
             err.summary = RunSummary(n_fluid_initial=n_fluid, n_ghost=n_ghost)
         _add_failing_state(scene, err)
         return scene, observers, err.summary, str(err)
+    finally:
+        jit_cache.mark_warm()
     return scene, observers, summary, None
 
 

@@ -26,6 +26,7 @@ from cli import (
     stability,
     trade,
     validate,
+    warm,
 )
 from cli import list as list_command
 from cli.common import fill_help
@@ -44,6 +45,7 @@ COMMANDS = (
     record,
     stability,
     trade,
+    warm,
 )
 
 

@@ -1,0 +1,44 @@
+"""Whether the solver's kernels are compiled into numba's on-disk cache for its current source.
+
+Every hot loop is ``@njit(cache=True)``: numba compiles it on its first call and keeps the
+machine code beside the source, valid while the source is unchanged. The first run after an
+install, or after any solver change, therefore spends a minute or two compiling before its first
+step. Which kernels a run compiles depends on the options it uses, so the state is recorded,
+not guessed: whoever has compiled the solver's kernels (``landslide-vv warm``, which ``make
+venv`` runs, or the end of any run) leaves a stamp named by the digest of the solver's sources.
+"""
+
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+
+SOLVER_ROOT = Path(__file__).resolve().parent
+
+
+def source_digest(root: Path = SOLVER_ROOT) -> str:
+    """Digest of every solver source file (name and bytes)."""
+    h = hashlib.sha256()
+    for path in sorted(root.glob("*.py")):
+        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.hexdigest()[:16]
+
+
+def _stamp(root: Path) -> Path:
+    return root / "__pycache__" / f"kernels-compiled-{source_digest(root)}"
+
+
+def is_warm(root: Path = SOLVER_ROOT) -> bool:
+    """True once the kernels were compiled for the current source (see the module docstring)."""
+    return _stamp(root).exists()
+
+
+def mark_warm(root: Path = SOLVER_ROOT) -> None:
+    """Record that the kernels are compiled for the current source (silently skipped where the
+    cache folder is not writable: numba then cannot cache either)."""
+    stamp = _stamp(root)
+    try:
+        stamp.parent.mkdir(exist_ok=True)
+        stamp.touch()
+    except OSError:
+        pass
