@@ -25,7 +25,14 @@ from cases.case import Case, CaseError, CaseOutput, numerics_from
 from cases.declared_metrics import evaluate_run
 from cases.hydrostatic import TankHydrostatics
 from cases.polygons import inside_convex, is_convex
-from cases.probes import PressureProbes, Snapshots, WaveGauges, sample_times
+from cases.probes import (
+    PressureProbes,
+    Runout,
+    Snapshots,
+    SurfaceProfile,
+    WaveGauges,
+    sample_times,
+)
 from cases.scene_assembly import SceneAssembler
 from cases.schema import (
     HYDROSTATIC,
@@ -178,8 +185,24 @@ class DeclarativeCase(Case):
                     spec.gauge_phases,
                 )
             )
+        found += self._profile_observers(params, times)
         snap = [t for t in params["snapshot_times"] if 0.0 <= t < params["t_end"]]
         found.append(Snapshots(np.union1d(snap, [params["t_end"]])))
+        return found
+
+    def _profile_observers(self, params: Mapping[str, Any], times: np.ndarray) -> list[Observer]:
+        """The profiles the run reaches (one beyond t_end is missing from the result, and its
+        metrics say so) and the run-outs at the sample times."""
+        spec, dx = self.definition, params["dx"]
+        found: list[Observer] = []
+        for p in spec.profiles.values():
+            time = params["t_end"] if p.time is None else p.time
+            if time <= params["t_end"]:
+                x = np.arange(p.x[0], p.x[1] + 1e-9 * dx, 0.5 * dx)
+                y_range = (spec.domain[2], spec.domain[3])
+                resolution = GAUGE_RESOLUTION_DX * dx
+                found.append(SurfaceProfile(p.name, x, time, p.phases, y_range, resolution))
+        found += [Runout(r.name, r.phase, r.direction, times) for r in spec.runouts.values()]
         return found
 
     def evaluate(

@@ -18,7 +18,7 @@ import pandas as pd
 from cases.case import CaseOutput
 from cases.hydrostatic import TankHydrostatics
 from cases.metrics import relative_error_stats
-from cases.probes import PressureProbes, Snapshots, WaveGauges, sample_times
+from cases.probes import PressureProbes, Runout, Snapshots, SurfaceProfile, WaveGauges, sample_times
 from cases.schema import CSV_METRICS, HYDROSTATIC, CaseDefinition, MetricSpec
 from solver.simulation import Observer, RunSummary, Scene
 
@@ -50,10 +50,17 @@ def evaluate_run(
         for name, body_series in spec.body_series.items():
             series[name] = (frame["t_s"].to_numpy(), frame[body_series.column].to_numpy(), None)
     notes: list[str] = []
-    metrics = {
-        metric.name: _score(spec, params, metric, *series[metric.series], notes)
-        for metric in spec.metrics
-    }
+    metrics = {}
+    for metric in spec.metrics:
+        if metric.series in series:
+            metrics[metric.name] = _score(spec, params, metric, *series[metric.series], notes)
+        else:
+            metrics[metric.name] = math.nan
+            notes.append(f"metric {metric.name} is NaN: the run did not reach {metric.series}")
+    for name in spec.runouts:
+        metrics[f"runout_{name}_final_m"] = (
+            float(series[name][1][-1]) if len(series[name][1]) else math.nan
+        )
     snaps = next((obs for obs in observers if isinstance(obs, Snapshots)), None)
     if snaps is not None and snaps.frames:
         tables.update(_particle_tables(params, snaps, exact))
@@ -81,6 +88,16 @@ def _observed_series(
             frame = tables["gauges"] = obs.frame()
             for name in obs.names:
                 series[name] = (frame["t_s"].to_numpy(), frame[f"eta_{name}_m"].to_numpy(), None)
+        elif isinstance(obs, SurfaceProfile) and obs.y is not None:
+            # a profile is a series over x; where no surface was found it is not scored
+            found = np.isfinite(obs.y)
+            tables[f"profile_{obs.name}"] = pd.DataFrame({"x_m": obs.x, "y_m": obs.y})
+            series[obs.name] = (obs.x[found], obs.y[found], None)
+        elif isinstance(obs, Runout):
+            t, front = np.array(obs.t), np.array(obs.front)
+            series[obs.name] = (t, front, None)
+            runouts = tables.setdefault("runouts", pd.DataFrame({"t_s": t}))
+            runouts[f"runout_{obs.name}_m"] = front
     return series
 
 

@@ -7,6 +7,7 @@ weights, so that the metric compares solver and reference sampled identically (S
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from typing import Any
 
@@ -295,3 +296,72 @@ class SlideProfiles(Observer):
 
     def extent_frame(self) -> pd.DataFrame:
         return pd.DataFrame(self.extent, columns=["t_s", "front_x_m", "tail_x_m", "max_speed_m_s"])
+
+
+class SurfaceProfile(Observer):
+    """The top of the particles of ``phases`` on vertical lines ``x`` at one ``time``: the same
+    kernel-sum level 1/2 as the gauges, searched over ``y_range``; NaN where none is found."""
+
+    def __init__(
+        self,
+        name: str,
+        x: np.ndarray,
+        time: float,
+        phases: tuple[int, ...],
+        y_range: tuple[float, float],
+        resolution: float,
+    ) -> None:
+        self.name = name
+        self.x = np.asarray(x, dtype=float)
+        self.times = np.array([time], dtype=float)
+        self.phases, self.y_range, self.resolution = phases, y_range, resolution
+        self.y: np.ndarray | None = None
+
+    def __call__(self, view: ParticleView) -> None:
+        sel = np.isin(view.phase, self.phases)
+        x, y, vol = view.x[sel], view.y[sel], view.vol[sel]
+        self.y = np.array(
+            [surface_height(xk, x, y, vol, view.h, *self.y_range, self.resolution) for xk in self.x]
+        )
+
+    def state(self) -> dict[str, Any]:
+        return {} if self.y is None else {"y": self.y}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        self.y = np.asarray(state["y"], dtype=float) if "y" in state else None
+
+
+def contiguous_front(x: np.ndarray, direction: int, gap: float) -> float:
+    """The furthest position along ``direction`` (+1 or -1) of a set of particle abscissae that
+    is reached from their median without a gap wider than ``gap``: particles thrown ahead of
+    the mass, out of its kernel reach, are not its front."""
+    if len(x) == 0:
+        return math.nan
+    s = np.sort(direction * np.asarray(x, dtype=float))
+    start = len(s) // 2
+    breaks = np.flatnonzero(np.diff(s[start:]) > gap)
+    end = start + (breaks[0] if len(breaks) else len(s) - 1 - start)
+    return float(direction * s[end])
+
+
+class Runout(Observer):
+    """The contiguous front (:func:`contiguous_front`) of one phase at the sample ``times``,
+    with a gap of one kernel support."""
+
+    def __init__(self, name: str, phase: int, direction: int, times: np.ndarray) -> None:
+        self.name, self.phase, self.direction = name, phase, direction
+        self.times = np.asarray(times, dtype=float)
+        self.t: list[float] = []
+        self.front: list[float] = []
+
+    def __call__(self, view: ParticleView) -> None:
+        self.t.append(view.t)
+        x = view.x[view.phase == self.phase]
+        self.front.append(contiguous_front(x, self.direction, 2.0 * view.h))
+
+    def state(self) -> dict[str, Any]:
+        return {"t": np.array(self.t, dtype=float), "front": np.array(self.front, dtype=float)}
+
+    def restore(self, state: Mapping[str, Any]) -> None:
+        self.t = [float(t) for t in state["t"]]
+        self.front = [float(f) for f in state["front"]]

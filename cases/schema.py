@@ -169,6 +169,19 @@ meaning those of ``solver.config.Numerics`` (1.25, 1.0, 0.1, 0.1, 2.0, 0.01, 5e-
     (units ``m``, ``rad``, ``m_s``, ``rad_s``). With bodies, ``body_history.csv`` holds every step
     of every body (``solver.rigid_coupling.RigidCoupler.rows``, with ``t`` and ``name``).
 
+``[outputs.profiles.<name>]``  a surface at one time, on vertical lines every dx/2 over ``x``
+    (``[x0, x1]``, m, inside the domain), by the gauges' kernel-sum level 1/2 (lines where no
+    surface is found are left out): ``kind = "surface"`` (the free surface of ``phases``, an
+    array of Newtonian or granular phase names, default all) at ``time`` (s, required), or
+    ``kind = "deposit"`` (the top of one granular ``phase``) at ``time`` (default the end of
+    the run); table ``profile_<name>.csv`` (``x_m``, ``y_m``). A metric scores it against a
+    reference whose ``x_col`` is x (m) and ``y_col`` the height y (m; an elevation above the
+    still level maps with ``y_offset``), over the reference's x.
+``[outputs.runouts.<name>]``  the front of one ``phase`` along ``direction`` (``"+x"`` (default)
+    or ``"-x"``) at every sample time: its furthest particle reached from the phase's median
+    without a gap wider than a kernel support (``cases.probes.contiguous_front``); column
+    ``runout_<name>_m`` of ``runouts.csv``, and ``runout_<name>_final_m`` in the metrics.
+
 ``[references.<name>]`` (``"hydrostatic"`` is reserved)
 -------------------------------------------------------
 A time series read by ``cases.references.load_reference_csv``: ``file`` (str, required; a path
@@ -181,7 +194,8 @@ x_offset``), ``x_units``, ``y_units``, ``provenance`` (str, default ""). Times m
 
 ``[[metrics]]``
 ---------------
-``series`` (str, required)      a pressure probe, a wave gauge or a body series
+``series`` (str, required)      a pressure probe, a wave gauge, a body series, a profile or a
+    run-out
 ``reference`` (str, required)   a ``[references.<name>]`` table, or ``"hydrostatic"``
 ``kind`` (str, required)        with a reference file: ``"rmse"`` (in the series' unit),
     ``"nrmse_range"``, ``"nrmse_max"``, ``"max_abs_error"`` (the L-infinity norm of
@@ -583,6 +597,28 @@ class BodySeries:
 
 
 @dataclass(frozen=True)
+class ProfileSpec:
+    """A surface profile at one time: the top of ``phases`` on vertical lines every dx/2 over
+    ``x`` (``kind`` "surface": the free surface of the chosen phases; "deposit": the top of one
+    granular phase, by default at the end of the run, ``time`` None)."""
+
+    name: str
+    kind: str
+    phases: tuple[int, ...]
+    time: float | None
+    x: tuple[float, float]
+
+
+@dataclass(frozen=True)
+class RunoutSpec:
+    """The furthest contiguous extent of one phase along ``direction`` (+1: +x, -1: -x)."""
+
+    name: str
+    phase: int
+    direction: int
+
+
+@dataclass(frozen=True)
 class MetricSpec:
     """One declared metric: ``kind`` of ``series`` against ``reference`` (file or hydrostatic)."""
 
@@ -620,6 +656,8 @@ class CaseDefinition:
     gauges: dict[str, float]
     body_series: dict[str, BodySeries]
     gauge_phases: tuple[int, ...] | None
+    profiles: dict[str, ProfileSpec]
+    runouts: dict[str, RunoutSpec]
     references: dict[str, ReferenceCurve]
     metrics: tuple[MetricSpec, ...]
     variants: dict[str, dict[str, Any]]
@@ -742,7 +780,7 @@ def _read_metrics(
     out: list[MetricSpec] = []
     for k, entry in enumerate(entries):
         t = _Table(source, f"metrics[{k}]", entry)
-        series = t.text("series", choices=[*probes, *outputs.gauges, *outputs.body_series])
+        series = t.text("series", choices=outputs.names())
         reference = t.text("reference", choices=[*references, HYDROSTATIC])
         if reference == HYDROSTATIC:
             if series not in probes:
@@ -758,8 +796,12 @@ def _read_metrics(
                     f"{source}: {t.key('kind')} = {kind!r} cannot be computed against "
                     f"references.{reference}: {err}"
                 ) from None
-        t_start = t.number("t_start", "s", 0.0, minimum=0.0)
-        t_end = t.number("t_end", "s", None, minimum=0.0) if t.has("t_end") else None
+        if series in outputs.profiles:
+            # a profile is scored over the reference's x range: no time window
+            t_start, t_end = -math.inf, None
+        else:
+            t_start = t.number("t_start", "s", 0.0, minimum=0.0)
+            t_end = t.number("t_end", "s", None, minimum=0.0) if t.has("t_end") else None
         if t_end is not None and not t_end > t_start:
             raise t.error("t_end", f"a time > t_start = {t_start:g} s", t_end)
         name = t.text("name", f"{kind}_{series}_{reference}")
@@ -1018,6 +1060,12 @@ class _Outputs:
     gauges: dict[str, float]
     gauge_phases: tuple[int, ...] | None
     body_series: dict[str, BodySeries]
+    profiles: dict[str, ProfileSpec]
+    runouts: dict[str, RunoutSpec]
+
+    def names(self) -> list[str]:
+        """Every series a metric may score."""
+        return [*self.probes, *self.gauges, *self.body_series, *self.profiles, *self.runouts]
 
 
 def _read_outputs(
@@ -1082,8 +1130,55 @@ def _read_outputs(
         marker = table.point("marker") if table.has("marker") else (0.0, 0.0)
         table.close()
         body_series[name] = BodySeries(name, body, quantity, marker)
+    profiles = _read_profiles(out, domain, found, taken=[*probes, *gauges, *body_series])
+    runouts = _read_runouts(out, found, taken=[*probes, *gauges, *body_series, *profiles])
     out.close()
-    return _Outputs(probes, gauges, gauge_phases, body_series)
+    return _Outputs(probes, gauges, gauge_phases, body_series, profiles, runouts)
+
+
+def _fresh_name(table: _Table, taken: list[str]) -> None:
+    if table.where.rsplit(".", 1)[-1] in taken:
+        raise CaseFileError(f"{table.source}: {table.where}: the name is used by another series")
+
+
+def _read_profiles(
+    out: _Table, domain: tuple[float, float, float, float], found: _Materials, taken: list[str]
+) -> dict[str, ProfileSpec]:
+    """``[outputs.profiles.<name>]``: surface or deposit profiles at one time."""
+    fluids = [p for p in found.phases if found.models[p] in (NEWTONIAN, GRANULAR)]
+    grains = [p for p in found.phases if found.models[p] == GRANULAR]
+    profiles: dict[str, ProfileSpec] = {}
+    for name, table in out.named("profiles").items():
+        _fresh_name(table, taken)
+        kind = table.text("kind", choices=("surface", "deposit"))
+        if kind == "surface":
+            chosen = table.raw("phases", "an array of phase names", fluids)
+            if not isinstance(chosen, list) or not chosen or any(c not in fluids for c in chosen):
+                raise table.error("phases", f"an array of phases from {fluids}", chosen)
+            time = table.number("time", "s", minimum=0.0)
+        else:
+            chosen = [table.text("phase", choices=grains)]
+            time = table.number("time", "s", None, minimum=0.0) if table.has("time") else None
+        x = table.interval("x")
+        if not (_in_domain(domain, x[0], domain[2]) and _in_domain(domain, x[1], domain[2])):
+            raise table.error("x", f"an interval inside the domain ({_domain_text(domain)})", x)
+        table.close()
+        phases = tuple(found.phases.index(c) for c in chosen)
+        profiles[name] = ProfileSpec(name, kind, phases, time, x)
+    return profiles
+
+
+def _read_runouts(out: _Table, found: _Materials, taken: list[str]) -> dict[str, RunoutSpec]:
+    """``[outputs.runouts.<name>]``: the front of one phase at every sample time."""
+    movable = [p for p in found.phases if found.models[p] in (NEWTONIAN, GRANULAR)]
+    runouts: dict[str, RunoutSpec] = {}
+    for name, table in out.named("runouts").items():
+        _fresh_name(table, taken)
+        phase = found.phases.index(table.text("phase", choices=movable))
+        direction = table.text("direction", "+x", choices=("+x", "-x"))
+        table.close()
+        runouts[name] = RunoutSpec(name, phase, 1 if direction == "+x" else -1)
+    return runouts
 
 
 def _read_overrides(
@@ -1301,6 +1396,8 @@ def read_case_definition(source: Path) -> CaseDefinition:
         probes=outputs.probes,
         gauges=outputs.gauges,
         body_series=outputs.body_series,
+        profiles=outputs.profiles,
+        runouts=outputs.runouts,
         gauge_phases=outputs.gauge_phases,
         references=references,
         metrics=metrics,

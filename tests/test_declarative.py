@@ -13,6 +13,7 @@ from matplotlib.path import Path as PolygonPath
 from cases.case import CaseError
 from cases.declarative import CaseFileError, discover, load_case_file
 from cases.harness import run_case
+from cases.probes import contiguous_front
 from cases.references import ReferenceDataError
 from cases.registry import discover as discover_case_folders
 from cases.schema import BodySeries, marker_track
@@ -767,3 +768,72 @@ def test_a_still_water_level_of_zero_gets_a_gauge_band(tmp_path):
     params = load_case_file(path).resolve("smoke")
     assert params["gauge_band"] == 0.15  # the domain reaches from y = 0 to 0.15 m
     assert load_case_file(CASE_FILE).resolve("smoke")["gauge_band"] == pytest.approx(0.1)
+
+
+PROFILE_AND_RUNOUT = """
+[outputs.profiles.S]
+kind = "surface"
+time = 0.0
+x = [0.01, 0.19]
+
+[outputs.runouts.F]
+phase = "water"
+
+[references.still]
+file = "still_surface.csv"
+x_col = "x_m"
+y_col = "y_m"
+x_units = "m"
+y_units = "m"
+provenance = "the still level y = 0.1 m of the file's water column (PROVENANCE.md)"
+
+[[metrics]]
+series = "S"
+reference = "still"
+kind = "max_abs_error"
+name = "surface_max_abs_error_m"
+
+[references.exact]"""
+
+
+def test_a_surface_profile_and_a_runout_are_declared_and_scored(tmp_path):
+    path = edited(tmp_path, CASE_FILE, "\n[references.exact]", PROFILE_AND_RUNOUT)
+    shutil.copy(DATA / "still_surface.csv", tmp_path)
+    case = load_case_file(path)
+    params = case.resolve("smoke", sets={"t_end": "0.05"})
+    result = run_case(case, params, tmp_path / "run", tier="smoke", progress=False)
+    m = result["metrics"]
+    # at rest the kernel-sum level 1/2 sits within half a spacing of the last row's top (0.1 m);
+    # measured 0.32 mm at dx = 10 mm
+    assert m["surface_max_abs_error_m"] < 0.5 * params["dx"]
+    # the column fills the tank from wall to wall: its front is the last row, dx/2 off the wall
+    # (measured 0.19505 m: the row has moved 0.05 mm in 0.05 s)
+    assert m["runout_F_final_m"] == pytest.approx(0.2 - 0.5 * params["dx"], abs=0.25 * params["dx"])
+    assert {"profile_S", "runouts"} <= set(result["files"])
+
+
+def test_a_profile_the_run_does_not_reach_is_nan_with_a_note(tmp_path):
+    path = edited(
+        tmp_path,
+        CASE_FILE,
+        "\n[references.exact]",
+        PROFILE_AND_RUNOUT.replace("time = 0.0", "time = 0.5"),
+    )
+    shutil.copy(DATA / "still_surface.csv", tmp_path)
+    case = load_case_file(path)
+    result = run_case(
+        case,
+        case.resolve("smoke", sets={"t_end": "0.05"}),
+        tmp_path / "r",
+        tier="smoke",
+        progress=False,
+    )
+    assert math.isnan(result["metrics"]["surface_max_abs_error_m"])
+    assert any("did not reach S" in n for n in result["notes"])
+
+
+def test_the_contiguous_front_leaves_out_a_detached_particle():
+    x = np.array([0.0, 0.01, 0.02, 0.03, 0.2])
+    assert contiguous_front(x, +1, gap=0.05) == 0.03
+    assert contiguous_front(x, -1, gap=0.05) == 0.0
+    assert contiguous_front(x, +1, gap=0.5) == 0.2
