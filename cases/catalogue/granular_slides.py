@@ -343,9 +343,19 @@ class GranularSlide(Case):
                 )
             )
         area0 = 0.5 * params["pile_height"] ** 2 / self.tan_slope(params)
-        bed = self.bed(params)(profiles.x)
+        bed_of = self.bed(params)
+        bed = bed_of(profiles.x)
+        span = (float(profiles.x[0]), float(profiles.x[-1]))
         for t, y in profiles.profiles.items():
             metrics[f"slide_area_rel_t{t:.4g}"] = float(np.trapezoid(y - bed, profiles.x) / area0)
+            # the model's own shape, with or without data (cases.slide_shape)
+            shape = model_shape(
+                profiles.x, y, bed_of, h_min=params["front_min_thickness"], x_range=span
+            )
+            metrics[f"front_x_m_t{t:.4g}"] = shape.front_x_m
+            metrics[f"centroid_x_m_t{t:.4g}"] = shape.centroid_x_m
+            metrics[f"centroid_y_m_t{t:.4g}"] = shape.centroid_y_m
+            metrics[f"max_thickness_m_t{t:.4g}"] = shape.max_thickness_m
         metrics.update(extent_metrics(tables["slide_extent"], params))
         refs = self.reference_profiles()
         scores, comparisons, provenance = compare_profiles(
