@@ -124,11 +124,10 @@ class DeclarativeCase(Case):
 
     def _check_tank(self) -> None:
         spec = self.definition
-        if not spec.regions or spec.bodies:
-            # the exact state is that of fluid layers filling the tank: no body displaces them
+        if not spec.regions:
             raise spec.error(
                 "the hydrostatic state (an initial_state or a metric reference) needs fluid "
-                "regions and no rigid bodies"
+                "regions"
             )
         if spec.tank is None:
             raise spec.error(

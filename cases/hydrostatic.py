@@ -4,7 +4,10 @@ The reference for a layered fluid at rest is the equilibrium of the model's own 
 the incompressible profile: the EOS ``p = (rho0 c0^2/gamma)((rho/rho0)^gamma - 1)`` per layer,
 the layer masses fixed at those of the particle set, ``dp/dzeta = -rho(p) |g|`` along the height
 ``zeta = -g_hat . r``. The tank cross-section may be any convex polygon and gravity may be tilted,
-so the width of a level ``w(zeta)`` varies; each layer's extent follows from its mass.
+so the width of a level ``w(zeta)`` varies; each layer's extent follows from its mass. Solid
+bodies in the tank (any simple polygons) take their cross-section out of the width at each level:
+the fluid around them rises by what they displace, and the pressure stays a function of the
+height alone.
 """
 
 from __future__ import annotations
@@ -36,6 +39,23 @@ def chord_width(polygon: np.ndarray, normal: np.ndarray, level: float) -> float:
     return float(proj.max() - proj.min())
 
 
+def section_length(polygon: np.ndarray, normal: np.ndarray, level: float) -> float:
+    """Total length of the line ``{r : normal . r = level}`` inside a simple polygon (convex or
+    not): its crossings with the boundary, sorted along the line, pair up as in and out."""
+    poly = np.asarray(polygon, dtype=float)
+    s = poly @ normal - level
+    tangent = np.array([-normal[1], normal[0]])
+    cuts = []
+    for k in range(len(poly)):
+        a, b = poly[k], poly[(k + 1) % len(poly)]
+        sa, sb = s[k], s[(k + 1) % len(poly)]
+        # half-open in the level, so a vertex on the line is counted once
+        if (sa <= 0.0) != (sb <= 0.0):
+            cuts.append(float((a + (b - a) * sa / (sa - sb)) @ tangent))
+    cuts.sort()
+    return float(sum(cuts[k + 1] - cuts[k] for k in range(0, len(cuts) - 1, 2)))
+
+
 @dataclass(frozen=True)
 class Layer:
     """A fluid layer: reference density and the mass it holds per unit tank depth (kg/m)."""
@@ -57,16 +77,25 @@ class TankHydrostatics:
         gravity: tuple[float, float],
         c0: float,
         gamma: float = 1.0,
+        solids: tuple[np.ndarray, ...] = (),
     ) -> None:
         self.tank = np.asarray(tank, dtype=float)
+        self.solids = tuple(np.asarray(s, dtype=float) for s in solids)
         self.layers = list(layers)
         self.g = float(np.hypot(*gravity))
         self.up = -np.asarray(gravity, dtype=float) / self.g
+        levels = {float(z) for poly in (self.tank, *self.solids) for z in poly @ self.up}
+        self._vertex_levels = sorted(levels)
         self.c0 = float(c0)
         self.gamma = float(gamma)
         zetas = self.tank @ self.up
         self.zeta_min, self.zeta_max = float(zetas.min()), float(zetas.max())
         self.levels = self._solve_levels()
+
+    def width(self, zeta: float) -> float:
+        """The fluid's width at the height ``zeta``: the tank's chord less the bodies' sections."""
+        solid = sum(section_length(s, self.up, zeta) for s in self.solids)
+        return chord_width(self.tank, self.up, zeta) - solid
 
     # EOS along the column -------------------------------------------------------------------
     def _rho(self, p: np.ndarray | float, rho0: float) -> np.ndarray | float:
@@ -95,9 +124,14 @@ class TankHydrostatics:
     def _layer_mass(self, zeta_lo: float, zeta_hi: float, p_top: float, rho0: float) -> float:
         def integrand(z: float) -> float:
             p = self._pressure_below(p_top, zeta_hi - z, rho0)
-            return float(self._rho(p, rho0)) * chord_width(self.tank, self.up, z)
+            return float(self._rho(p, rho0)) * self.width(z)
 
-        val, _ = quad(integrand, zeta_lo, zeta_hi, limit=200, epsabs=1e-13, epsrel=1e-12)
+        # a body's section jumps at its vertex levels: split there (a tank's own kinks are mild
+        # enough for quad, whose results the blessed runs of bodiless tanks were made with)
+        kinks = [z for z in self._vertex_levels if zeta_lo < z < zeta_hi] if self.solids else []
+        val, _ = quad(
+            integrand, zeta_lo, zeta_hi, points=kinks or None, limit=200, epsabs=1e-13, epsrel=1e-12
+        )
         return val
 
     def _stack_from_top(self, zeta_s: float) -> tuple[list[float], list[float]]:
@@ -176,7 +210,7 @@ class TankHydrostatics:
             lo = self.zeta_min if k == 0 else self._tops[k - 1]
             z = np.linspace(lo, self._tops[k], n)
             p = self._pressure_below(self._p_tops[k], self._tops[k] - z, layer.rho0)
-            width = np.array([chord_width(self.tank, self.up, zz) for zz in z])
+            width = np.array([self.width(zz) for zz in z])
             m = total + cumulative_trapezoid(self._rho(p, layer.rho0) * width, z, initial=0.0)
             zs.append(z)
             ms.append(m)

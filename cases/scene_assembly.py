@@ -195,7 +195,8 @@ class SceneAssembler:
     def tank_state(
         self, params: Mapping[str, Any], masses: np.ndarray, compressible: bool = True
     ) -> TankHydrostatics:
-        """Exact hydrostatic state of ``masses`` (kg/m per phase index) in ``domain.tank``."""
+        """Exact hydrostatic state of ``masses`` (kg/m per phase index) in ``domain.tank``, around
+        the bodies."""
         layers = [
             Layer(params[f"rho0_{self.definition.phases[k]}"], float(masses[k]))
             for k in self._stack_order(params)
@@ -208,6 +209,8 @@ class SceneAssembler:
                 self.gravity(params),
                 params["c0"] if compressible else math.inf,
                 params["eos_gamma"],
+                # the bodies at their declared place displace the fluid around them
+                solids=tuple(body.polygon for body in self.definition.bodies),
             )
         except ValueError as err:  # brentq: no level of the tank holds the mass
             raise self.definition.error(

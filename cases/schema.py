@@ -110,8 +110,10 @@ Top level
     and take the density of its pressure; masses stay rho0 dx^2. Regions must then lie inside
     the tank. The pore water of submerged and wetting grains starts at the rho0 of
     ``physics.water_phase``; that of submerged grains in the hydrostatic start is hydrostatic
-    below that state's surface (``solver.pore_pressure.hydrostatic_pore_density``). The
-    hydrostatic state knows no bodies: a case with bodies cannot use it.
+    below that state's surface (``solver.pore_pressure.hydrostatic_pore_density``). Bodies
+    displace the fluid: their polygons (at their declared place) take their section out of the
+    tank's width at every level, so the surface stands where the fluid's mass and the bodies
+    put it and the pressure around a body is that of its depth.
 
 ``[physics]`` (optional; defaults those of ``solver.config.Physics``)
 ---------------------------------------------------------------------

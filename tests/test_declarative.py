@@ -345,7 +345,8 @@ def test_fluid_around_a_body_is_cut_out_and_bodies_must_not_overlap(block, tmp_p
     gap = np.min(np.hypot(*(fluid[:, None, :] - rigid[None, :, :]).transpose(2, 0, 1)))
     # points closer than dx/2 to the R particles go, the lattice neighbours one dx away stay
     assert gap == pytest.approx(0.04, rel=1e-9)
-    with pytest.raises(CaseError, match="no rigid bodies"):
+    # the hydrostatic state around a body needs a tank: this bed is an open line
+    with pytest.raises(CaseError, match="must be a convex polygon"):
         case.resolve("smoke", sets={"initial_state_water": "hydrostatic"})
     twin = '[regions.twin]\nphase = "block"\npolygon = [[0.5, 2.7], [0.8, 2.7], [0.8, 2.8]]\n'
     case = load_case_file(
@@ -837,3 +838,25 @@ def test_the_contiguous_front_leaves_out_a_detached_particle():
     assert contiguous_front(x, +1, gap=0.05) == 0.03
     assert contiguous_front(x, -1, gap=0.05) == 0.0
     assert contiguous_front(x, +1, gap=0.5) == 0.2
+
+
+BLOCK_TANK_FILE = DATA / "tank_with_block.toml"
+
+
+def test_water_around_a_body_starts_in_its_exact_hydrostatic_state_and_stays(tmp_path):
+    case = load_case_file(BLOCK_TANK_FILE)
+    params = case.resolve("smoke")
+    result = run_case(case, params, tmp_path / "run", tier="smoke", progress=False)
+    m = result["metrics"]
+    # at t = 0 the probes read the exact state around the block to round-off (measured 8e-14)
+    for probe in ("P_left", "P_right", "P_above"):
+        assert m[f"p_relerr_start_{probe}"] < 1e-10
+    # and the 2 s at c0 = 20 m/s trip no check; the mean error above the block over the run is
+    # 0.38 % (measured): the bound 1 % is the issue's
+    assert result["status"] == "ok" and m["n_wall_penetrations"] == 0
+    assert m["p_relerr_mean_P_above"] < 0.01
+    # the water (0.3 - 0.02 m^2: the lattice inside the block is left out) stands as high as
+    # the block makes it, 0.3 m, less the weak compression g H^2 / (2 c0^2) = 1.1 mm; without
+    # the displacement it would stand at 0.28 m
+    level = result["reference"]["hydrostatic"]["surface_level_m"]
+    assert level == pytest.approx(0.3 - 9.81 * 0.3**2 / (2 * 20.0**2), abs=2e-4)

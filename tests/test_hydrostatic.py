@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from cases.hydrostatic import Layer, TankHydrostatics, chord_width
+from cases.hydrostatic import Layer, TankHydrostatics, chord_width, section_length
 
 TANK = np.array([[0.0, 0.0], [0.6, 0.0], [0.6, 0.45], [0.0, 0.45]])
 LAYERS = [Layer(2000.0, 2000.0 * 0.6 * 0.2), Layer(1000.0, 1000.0 * 0.6 * 0.2)]
@@ -48,3 +48,17 @@ def test_tilted_gravity_conserves_mass_and_keeps_levels_normal_to_g():
 def test_chord_width_of_a_rectangle():
     assert chord_width(TANK, np.array([0.0, 1.0]), 0.2) == pytest.approx(0.6)
     assert chord_width(TANK, np.array([0.0, 1.0]), 0.5) == 0.0
+
+
+def test_a_body_takes_its_section_out_of_the_width():
+    # a U-shaped body (two 1 m arms) in a 3 m tank: 1 m left at arm level, 0 below the U's
+    # floor, the full 3 m above it
+    u_shape = np.array([[0, 0], [3, 0], [3, 2], [2, 2], [2, 1], [1, 1], [1, 2], [0, 2]], float)
+    assert section_length(u_shape, np.array([0.0, 1.0]), 1.5) == pytest.approx(2.0)
+    assert section_length(u_shape, np.array([0.0, 1.0]), 0.5) == pytest.approx(3.0)
+    tank = np.array([[-1.0, 0.0], [4.0, 0.0], [4.0, 5.0], [-1.0, 5.0]])
+    block = np.array([[1.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0]])
+    # incompressible: 4 m^2 of water around a 1 x 1 block in a 5 m wide tank stands at 1 m
+    state = TankHydrostatics(tank, [Layer(1000.0, 4000.0)], (0.0, -9.81), math.inf, solids=(block,))
+    assert state.surface_level == pytest.approx(1.0, rel=1e-9)
+    assert state.width(0.5) == pytest.approx(4.0) and state.width(1.5) == pytest.approx(5.0)
