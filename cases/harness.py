@@ -29,6 +29,7 @@ from cases.case import Case, CaseError
 from cases.inputs import changed_inputs, input_digests
 from cases.limits import check_run
 from cases.scene_checks import check_bodies
+from cases.settle import SettleReport, settle
 from cases.vtk import VtkSnapshots
 from solver import jit_cache
 from solver.atomic_write import atomic_file
@@ -37,6 +38,7 @@ from solver.simulation import (
     Checkpoint,
     CheckpointError,
     Checkpointing,
+    Event,
     Observer,
     RunSummary,
     Scene,
@@ -178,6 +180,9 @@ def _simulate(
     the case's observers, the summary and the failure message of a run its checks stopped."""
     scene = case.build(params)
     check_bodies(scene, case.name)  # a body inside a wall, a bed or another body: exit 2
+    settled = None
+    if saved is None and params.get("settle_time", 0.0) > 0.0:
+        settled = settle(scene, params["settle_time"], params["settle_interval"])
     observers = case.observers(params, scene)
     n_fluid, n_ghost = scene.particles.n_fluid, len(scene.particles) - scene.particles.n_fluid
     extra = []
@@ -199,10 +204,26 @@ def _simulate(
         if not isinstance(err.summary, RunSummary):
             err.summary = RunSummary(n_fluid_initial=n_fluid, n_ghost=n_ghost)
         _add_failing_state(scene, err)
-        return scene, observers, err.summary, str(err)
+        summary, failure = err.summary, str(err)
+    else:
+        failure = None
     finally:
         jit_cache.mark_warm()
-    return scene, observers, summary, None
+    if settled is not None:
+        summary.events.insert(0, settle_event(settled, params))
+    return scene, observers, summary, failure
+
+
+def settle_event(report: SettleReport, params: Mapping[str, Any]) -> Event:
+    """The settle before t = 0 as the first event of the run."""
+    return Event(
+        0.0,
+        "settle",
+        f"settled for {params['settle_time']:g} s before t = 0 ({report.pieces} pieces of "
+        f"{params['settle_interval']:g} s, velocities zeroed after each): fluid kinetic energy "
+        f"{report.kinetic_energy_first_j_m:.3g} -> {report.kinetic_energy_last_j_m:.3g} J/m, "
+        f"largest move {report.largest_move_m:.3g} m",
+    )
 
 
 def _add_failing_state(scene: Scene, err: SimulationError) -> None:

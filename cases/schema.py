@@ -138,7 +138,12 @@ or ``"corrected"``), ``velocity_divergence`` (``"plain"`` or ``"corrected"``): d
 meaning those of ``solver.config.Numerics`` (1.25, 1.0, 0.1, 0.1, 2.0, 0.01, 5e-3, 1.0,
 ``"warn"``, ``"explicit"``, ``"symmetric"``, ``"plain"``); ``density_diffusion`` (one of
 ``solver.config.DIFFUSION_FORMS``, default that of ``Physics``: ``"incremental_same_phase"``);
-``viscous_wall`` (``"free_slip"`` (default) or ``"no_slip"``).
+``viscous_wall`` (``"free_slip"`` (default) or ``"no_slip"``); ``settle_time`` (s >= 0, default
+0: off) and ``settle_interval`` (s > 0, default 0.02): a damped settle before t = 0
+(``cases.settle``): the scene advanced ``settle_time`` in pieces of ``settle_interval`` with the
+fluid's velocities zeroed after each, so that a start which is not a discrete equilibrium (from
+rest, or a lattice at uneven gaps to a slanted wall) relaxes, and its transient neither trips the
+energy check nor shifts the surface inside the metrics; the run's first event reports it.
 
 ``[tiers.<name>]`` (``smoke`` required: the default tier of ``run`` and of the tests)
 --------------------------------------------------------------------------------------
@@ -1027,6 +1032,15 @@ def _read_numerics(top: _Table, params: _Parameters) -> dict[str, Tier]:
     params.add("c0", "numerics.c0", num.number("c0", "m/s", positive=True))
     for key in NUMERIC_NUMBERS:
         params.add(key, f"numerics.{key}", num.number(key, "-", _default(Numerics, key)))
+    # the damped settle before t = 0 (cases.settle): off by default
+    params.add(
+        "settle_time", "numerics.settle_time", num.number("settle_time", "s", 0.0, minimum=0.0)
+    )
+    params.add(
+        "settle_interval",
+        "numerics.settle_interval",
+        num.number("settle_interval", "s", 0.02, positive=True),
+    )
     for key, cls, choices in (
         ("density_diffusion", Physics, DIFFUSION_FORMS),
         ("viscous_wall", Physics, VISCOUS_WALLS),
