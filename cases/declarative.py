@@ -36,6 +36,8 @@ from cases.probes import (
 from cases.scene_assembly import SceneAssembler
 from cases.schema import (
     HYDROSTATIC,
+    KINEMATICS_COLUMNS,
+    PRESCRIBED,
     REFERENCE_DIRS_ENV,
     WET_REGIMES,
     CaseDefinition,
@@ -121,6 +123,24 @@ class DeclarativeCase(Case):
             raise spec.error(str(err)) from err
         if self._uses_tank(params):
             self._check_tank()
+        self._check_paths(params)
+
+    def _check_paths(self, params: Mapping[str, Any]) -> None:
+        """A prescribed body needs its path, and the path must last the run."""
+        for name, rigid in self.definition.rigid.items():
+            if params[f"motion_{name}"] != PRESCRIBED:
+                continue
+            if rigid.path is None:
+                raise self.definition.error(
+                    f"motion_{name} = 'prescribed' needs phases.{name}.kinematics, a CSV of "
+                    f"{', '.join(KINEMATICS_COLUMNS)}"
+                )
+            if params["t_end"] > rigid.path.t_end + 1e-12:
+                raise self.definition.error(
+                    f"phases.{name}.kinematics ({rigid.kinematics}) ends at "
+                    f"t = {rigid.path.t_end:g} s, before t_end = {params['t_end']:g} s: extend "
+                    "the table or shorten the run"
+                )
 
     def _check_tank(self) -> None:
         spec = self.definition

@@ -20,10 +20,19 @@ import numpy as np
 from cases.case import numerics_from
 from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
 from cases.polygons import area_centroid
-from cases.schema import GRANULAR_KEYS, HYDROSTATIC, NEWTONIAN, SLIDE, WET_REGIMES, CaseDefinition
+from cases.schema import (
+    GRANULAR_KEYS,
+    HYDROSTATIC,
+    NEWTONIAN,
+    PRESCRIBED,
+    SLIDE,
+    WET_REGIMES,
+    CaseDefinition,
+)
 from solver.config import ConfigError, Granular, Phase, Physics
 from solver.geometry import Wall, build_ghosts, lattice_points
 from solver.pore_pressure import hydrostatic_pore_density
+from solver.prescribed import PrescribedMotion
 from solver.rigid import ConstrainedSlide, PlanarContact, RigidBodySpec, body_particles
 from solver.rigid_coupling import make_particles_with_bodies, uncovered
 from solver.simulation import Scene
@@ -123,7 +132,12 @@ class SceneAssembler:
                 raise ConfigError(f"regions.{body.name} (phase {p}): {err}") from err
         return out
 
-    def _motion(self, p: str, params: Mapping[str, Any]) -> ConstrainedSlide | PlanarContact:
+    def _motion(
+        self, p: str, params: Mapping[str, Any]
+    ) -> ConstrainedSlide | PlanarContact | PrescribedMotion:
+        if params[f"motion_{p}"] == PRESCRIBED:
+            # DeclarativeCase.check made sure the path exists and lasts the run
+            return self.definition.rigid[p].path
         if params[f"motion_{p}"] != SLIDE:
             return PlanarContact(
                 tuple(self.definition.walls.values()),

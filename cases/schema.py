@@ -85,7 +85,13 @@ Top level
         (``solver.rigid.ConstrainedSlide``), its normal the perpendicular of ``direction`` that
         points against gravity; ``"planar"``: free 3-DOF motion with frictional, plastic
         contact on every wall and bed (``solver.rigid.PlanarContact``, boundary samples dx/2
-        apart)
+        apart); ``"prescribed"``: moved along ``kinematics`` whatever the fluid does
+        (``solver.prescribed.PrescribedMotion``: C2 cubic splines, velocity and acceleration
+        their derivatives, so the moving ghosts are exact)
+    ``kinematics`` (str; required with ``"prescribed"``)  a CSV beside the case file with
+        columns ``t_s``, ``x_m``, ``y_m``, ``angle_rad`` (the centroid's position and the
+        rotation; the first row, at t = 0, is subtracted), at least 4 rows, times strictly
+        increasing, lasting at least t_end
     ``mu`` (>= 0, default 0)            Coulomb friction coefficient of the guide or contact
     ``direction`` (``[x, y]``, non-zero; required with ``"slide"``)  the downslope direction
     ``stop_travel`` (m > 0, default none)  a slide stops for good after this travel along
@@ -308,6 +314,7 @@ from solver.config import (
     Physics,
 )
 from solver.geometry import Wall
+from solver.prescribed import PrescribedMotion
 
 HYDROSTATIC = "hydrostatic"
 INITIAL_STATES = ("rest", HYDROSTATIC)
@@ -329,8 +336,9 @@ GRANULAR_KEYS: dict[str, tuple[str, str, bool]] = {
 GRANULAR_REQUIRED = ("d_s", "rho_grain")
 # Regimes whose pore pressure refers to the ambient water (Physics.water_phase).
 WET_REGIMES = ("submerged", "wetting")
-SLIDE, PLANAR = "slide", "planar"
-MOTIONS = (SLIDE, PLANAR)
+SLIDE, PLANAR, PRESCRIBED = "slide", "planar", "prescribed"
+MOTIONS = (SLIDE, PLANAR, PRESCRIBED)
+KINEMATICS_COLUMNS = ("t_s", "x_m", "y_m", "angle_rad")
 
 
 def marker_track(history: pd.DataFrame, marker: tuple[float, float]) -> dict[str, np.ndarray]:
@@ -565,10 +573,13 @@ class RegionSpec:
 
 @dataclass(frozen=True)
 class RigidPhase:
-    """What a rigid phase fixes beyond its flat parameters: the slide direction, if given."""
+    """What a rigid phase fixes beyond its flat parameters: the slide direction and the
+    prescribed path, if given (``kinematics`` the file it was read from)."""
 
     name: str
     direction: tuple[float, float] | None
+    path: PrescribedMotion | None = None
+    kinematics: Path | None = None
 
 
 @dataclass(frozen=True)
@@ -726,16 +737,17 @@ def allowed_reference_dirs(source: Path) -> list[Path]:
     return [source.parent.resolve(), *(Path(d).expanduser().resolve() for d in extra)]
 
 
-def _confined_reference(source: Path, table: _Table, text: str) -> Path:
-    """The reference file ``text`` names, resolved relative to the case file, if it lies in an
-    allowed folder (symbolic links followed); else CaseFileReferenceError, nothing read."""
+def _confined_reference(source: Path, table: _Table, text: str, key: str = "file") -> Path:
+    """The reference file ``text`` (of ``key``) names, resolved relative to the case file, if it
+    lies in an allowed folder (symbolic links followed); else CaseFileReferenceError, nothing
+    read."""
     if not text.strip() or "\0" in text:
-        raise table.error("file", "a file name relative to the case file", text)
+        raise table.error(key, "a file name relative to the case file", text)
     path = (source.parent / text).resolve()
     allowed = allowed_reference_dirs(source)
     if not any(path.is_relative_to(folder) for folder in allowed):
         raise CaseFileReferenceError(
-            f"{source}: {table.key('file')} = {text!r} resolves to {path}, outside the case "
+            f"{source}: {table.key(key)} = {text!r} resolves to {path}, outside the case "
             f"file's folder {allowed[0]}: a reference file must lie in that folder (or below "
             "it); copy it there, or allow its folder with --allow-reference-dir DIR"
         )
@@ -926,7 +938,28 @@ def _read_rigid(table: _Table, name: str, params: _Parameters) -> RigidPhase:
     if table.has("stop_travel"):
         travel = table.number("stop_travel", "m", positive=True)
         params.add(f"stop_travel_{name}", table.key("stop_travel"), travel)
+    if motion == PRESCRIBED or table.has("kinematics"):
+        file = _confined_reference(table.source, table, table.text("kinematics"), "kinematics")
+        return RigidPhase(name, direction, _read_path(table, file), file)
     return RigidPhase(name, direction)
+
+
+def _read_path(table: _Table, file: Path) -> PrescribedMotion:
+    """The prescribed path of ``file`` (columns :data:`KINEMATICS_COLUMNS`)."""
+    where = f"{table.source}: {table.key('kinematics')} ({file})"
+    try:
+        frame = pd.read_csv(file)
+    except (OSError, ValueError) as err:
+        raise CaseFileReferenceError(f"{where}: cannot read it as CSV ({err})") from None
+    missing = [c for c in KINEMATICS_COLUMNS if c not in frame.columns]
+    if missing:
+        raise CaseFileReferenceError(
+            f"{where}: lacks the column(s) {missing}; it needs {list(KINEMATICS_COLUMNS)}"
+        )
+    try:
+        return PrescribedMotion(*(frame[c].to_numpy(dtype=float) for c in KINEMATICS_COLUMNS))
+    except (ConfigError, ValueError) as err:
+        raise CaseFileReferenceError(f"{where}: {err}") from None
 
 
 def _read_materials(
@@ -1386,6 +1419,9 @@ def read_case_definition(source: Path) -> CaseDefinition:
     digest = hashlib.sha256(blob)
     for curve in references.values():
         digest.update(curve.source.read_bytes())
+    for rigid in found.rigid.values():
+        if rigid.kinematics is not None:
+            digest.update(rigid.kinematics.read_bytes())
     params.add("input_files_sha256", "(the loader)", digest.hexdigest()[:16])
     variants, matrix = _read_overrides(top, params.defaults)
     studies = _read_studies(top, tiers, params.defaults)

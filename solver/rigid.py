@@ -49,6 +49,10 @@ def _polygon_moments(poly: np.ndarray) -> tuple[float, np.ndarray, float]:
     return float(area), o + np.array([cx, cy]), float(j_origin - area * (cx * cx + cy * cy))
 
 
+# what a motion model provides (solver.rigid_coupling drives each body through it)
+MOTION_INTERFACE = ("n_state", "initial_state", "rates", "after_step", "pose", "acceleration")
+
+
 @dataclass(frozen=True)
 class RigidBodySpec:
     """A rigid polygon body of uniform density; all properties per unit width (2-D)."""
@@ -84,10 +88,11 @@ class RigidBodySpec:
             )
         if not (math.isfinite(self.density_kg_m3) and self.density_kg_m3 > 0.0):
             raise ConfigError(f"body {self.name!r}: density must be > 0, got {self.density_kg_m3}")
-        if not isinstance(self.motion, ConstrainedSlide | PlanarContact):
+        if not all(hasattr(self.motion, name) for name in MOTION_INTERFACE):
             raise ConfigError(
-                f"body {self.name!r}: motion must be ConstrainedSlide or PlanarContact, "
-                f"got {type(self.motion).__name__}"
+                f"body {self.name!r}: motion must be a motion model (ConstrainedSlide, "
+                f"PlanarContact, solver.prescribed.PrescribedMotion), got "
+                f"{type(self.motion).__name__}"
             )
         object.__setattr__(self, "polygon", poly)
         if self.film_face is not None:
