@@ -54,6 +54,10 @@ Top level
     on the left (``solver.geometry.Wall``). Beds (the ground a slide runs on) are walls as well,
     named apart for the reader: the friction boundary (``physics.friction_mu_w``) and the
     contact of planar bodies act on walls and beds alike.
+``smooth`` (bool, default false)  the polyline samples a smooth curve (a curved toe), not
+    corners: planar bodies then see a contact normal that turns continuously along it
+    (``solver.geometry.Wall.smooth``), so that a frictionless body keeps its energy round the
+    bend (a plastic impulse at each vertex would cost v^2 (1 - cos) of the turn there).
 
 ``[phases.<name>]`` (at least one; each must be used by a region)
 -----------------------------------------------------------------
@@ -886,9 +890,10 @@ def _read_walls(top: _Table) -> tuple[dict[str, Wall], dict[str, str]]:
                 )
             keys[name] = table.key("vertices")
             vertices = table.points("vertices", 2)
+            smooth = table.flag("smooth", False)
             table.close()
             try:
-                walls[name] = Wall(vertices)
+                walls[name] = Wall(vertices, smooth=smooth)
             except ConfigError as err:
                 raise CaseFileError(f"{top.source}: {keys[name]}: {err}") from None
     return walls, keys

@@ -33,9 +33,17 @@ def _check_lattice_size(n_points: int, dx: float, what: str) -> None:
 
 @dataclass(frozen=True)
 class Wall:
-    """A solid boundary: polyline vertices (k, 2) with the fluid on the left."""
+    """A solid boundary: polyline vertices (k, 2) with the fluid on the left.
+
+    ``smooth``: the polyline samples a smooth curve (a curved bed, a toe), not a corner. Rigid
+    bodies in planar contact (:class:`solver.rigid.PlanarContact`) then see a normal that turns
+    continuously along it, interpolated between its vertex normals, so that a body gliding over
+    it is steered round the bend instead of losing the normal part of its velocity to a plastic
+    impulse at every vertex. The fluid's ghosts are the same either way.
+    """
 
     vertices: np.ndarray
+    smooth: bool = False
 
     def __post_init__(self) -> None:
         v = np.asarray(self.vertices, dtype=float)
@@ -53,14 +61,16 @@ class Wall:
 
 
 def segment_table(walls: list[Wall]) -> np.ndarray:
-    """All wall segments as one (n, 7) table: x0, y0, x1, y1, wall id, has-prev, has-next."""
+    """All wall segments as one (n, 8) table: x0, y0, x1, y1, wall id, has-prev, has-next,
+    smooth (1 for a :attr:`Wall.smooth` wall)."""
     rows = []
     for k, wall in enumerate(walls):
         seg = wall.segments
         n = len(seg)
+        smooth = 1.0 if wall.smooth else 0.0
         for s in range(n):
-            rows.append([*seg[s], k, 1.0 if s > 0 else 0.0, 1.0 if s < n - 1 else 0.0])
-    return np.array(rows, dtype=float).reshape(-1, 7)
+            rows.append([*seg[s], k, 1.0 if s > 0 else 0.0, 1.0 if s < n - 1 else 0.0, smooth])
+    return np.array(rows, dtype=float).reshape(-1, 8)
 
 
 @njit(cache=True)
@@ -103,6 +113,45 @@ def _signed_distance_point(px: float, py: float, seg: np.ndarray) -> tuple[float
     d = np.sqrt(best)
     side = (px - cx) * nx + (py - cy) * ny
     return (d if side >= 0.0 else -d), best_k
+
+
+@njit(cache=True)
+def _vertex_normal(seg: np.ndarray, k: int, end: int) -> tuple[float, float]:
+    """Unit normal at the start (``end`` 0) or end (1) of segment k: the mean of the normals of
+    the two segments that share the vertex, or segment k's own at a free end."""
+    ll = np.hypot(seg[k, 2] - seg[k, 0], seg[k, 3] - seg[k, 1])
+    nx, ny = -(seg[k, 3] - seg[k, 1]) / ll, (seg[k, 2] - seg[k, 0]) / ll
+    j = k - 1 if end == 0 else k + 1
+    if seg[k, 5 + end] > 0.5:
+        lj = np.hypot(seg[j, 2] - seg[j, 0], seg[j, 3] - seg[j, 1])
+        nx, ny = nx - (seg[j, 3] - seg[j, 1]) / lj, ny + (seg[j, 2] - seg[j, 0]) / lj
+    n = np.hypot(nx, ny)
+    return nx / n, ny / n
+
+
+@njit(cache=True)
+def smooth_normals(px: np.ndarray, py: np.ndarray, seg: np.ndarray) -> np.ndarray:
+    """For points whose nearest segment is on a smooth wall, the normal interpolated linearly
+    between that segment's two vertex normals at the point's projection (Phong); NaN rows for
+    the others."""
+    out = np.full((px.shape[0], 2), np.nan)
+    for i in range(px.shape[0]):
+        best, best_k, best_t = 1e300, -1, 0.0
+        for k in range(seg.shape[0]):
+            tx, ty = seg[k, 2] - seg[k, 0], seg[k, 3] - seg[k, 1]
+            t = ((px[i] - seg[k, 0]) * tx + (py[i] - seg[k, 1]) * ty) / (tx * tx + ty * ty)
+            t = min(max(t, 0.0), 1.0)
+            d2 = (px[i] - seg[k, 0] - t * tx) ** 2 + (py[i] - seg[k, 1] - t * ty) ** 2
+            if d2 < best - 1e-18:
+                best, best_k, best_t = d2, k, t
+        if best_k < 0 or seg[best_k, 7] < 0.5:
+            continue
+        ax, ay = _vertex_normal(seg, best_k, 0)
+        bx, by = _vertex_normal(seg, best_k, 1)
+        nx, ny = (1.0 - best_t) * ax + best_t * bx, (1.0 - best_t) * ay + best_t * by
+        n = np.hypot(nx, ny)
+        out[i, 0], out[i, 1] = nx / n, ny / n
+    return out
 
 
 @njit(cache=True)

@@ -212,7 +212,7 @@ class RK4Integrator:
         self.periodic = periodic
         self.phases = list(phases)
         self.shifting = shifting or ShiftingParameters()
-        self.segments = segment_table(list(walls)) if walls else np.zeros((0, 7))
+        self.segments = segment_table(list(walls)) if walls else np.zeros((0, 8))
         if physics.water_phase >= len(self.phases):
             raise ConfigError(
                 f"water_phase {physics.water_phase} names no phase (the scene has "

@@ -25,7 +25,7 @@ import pandas as pd
 from numba import njit
 
 from .config import ConfigError
-from .geometry import Wall, lattice_points, segment_table, signed_distance_many
+from .geometry import Wall, lattice_points, segment_table, signed_distance_many, smooth_normals
 
 
 def _signed_area(poly: np.ndarray) -> float:
@@ -422,6 +422,10 @@ class PlanarContact:
     def segments(self) -> np.ndarray:
         return segment_table(list(self.walls))
 
+    @cached_property
+    def any_smooth(self) -> bool:
+        return any(w.smooth for w in self.walls)
+
     def initial_state(self, spec: RigidBodySpec) -> np.ndarray:
         return np.array([*spec.centroid, 0.0, 0.0, 0.0, 0.0])
 
@@ -453,7 +457,13 @@ class PlanarContact:
         sd = sd.reshape(5, -1)
         grad = np.column_stack([sd[1] - sd[2], sd[3] - sd[4]])
         norm = np.maximum(np.hypot(grad[:, 0], grad[:, 1]), 1e-300)
-        return r, sd[0], grad / norm[:, None]
+        normal = grad / norm[:, None]
+        if self.any_smooth:
+            # on a smooth bed the normal turns continuously (Wall.smooth)
+            smooth = smooth_normals(p[:, 0].copy(), p[:, 1].copy(), self.segments)
+            on = np.isfinite(smooth[:, 0])
+            normal[on] = smooth[on]
+        return r, sd[0], normal
 
     def _solve(
         self,

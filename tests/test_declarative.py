@@ -563,7 +563,7 @@ MALFORMED_RIGID = {
     "unknown-motion": (
         'motion = "slide"',
         'motion = "roll"',
-        ["phases.block.motion", "['planar', 'slide']", "'roll'"],
+        ["phases.block.motion", "['planar', 'prescribed', 'slide']", "'roll'"],
     ),
     "slide-without-direction": (
         "direction = [4.0, -3.0]\n",
@@ -614,7 +614,7 @@ MALFORMED_RIGID = {
     "variant-unknown-motion": (
         'motion_block = "planar"',
         'motion_block = "planer"',
-        ["variants.planar", "motion_block (phases.block.motion)", "['slide', 'planar']"],
+        ["variants.planar", "motion_block (phases.block.motion)", "['slide', 'planar', 'prescribed']"],
     ),
 }
 

@@ -259,3 +259,48 @@ def test_both_models_agree_on_the_dry_heinrich_wedge_until_the_stop():
     # derived solver bound over 460 steps; measured difference 1.2e-12 m, rotation 3e-12 rad
     np.testing.assert_allclose(s_free[before], a.s[before], rtol=0, atol=SOLVER_BOUND_M)
     assert b.angle[before].abs().max() < SOLVER_BOUND_M
+
+
+def _arc_toe(seg: float, radius: float = 1.0) -> np.ndarray:
+    """A 30 deg slope that turns into a flat floor along a circular arc, sampled every seg m."""
+    th = math.radians(30.0)
+    a0 = -math.pi / 2 - th
+    start = np.array([3.0 + radius * math.cos(a0), radius + radius * math.sin(a0)])
+    n = max(2, int(radius * th / seg))
+    arc = [
+        [3.0 + radius * math.cos(a0 + th * k / n), radius + radius * math.sin(a0 + th * k / n)]
+        for k in range(n + 1)
+    ]
+    top = start + 2.5 * np.array([-math.cos(th), math.sin(th)])
+    return np.array([top, *arc, [6.0, 0.0]])
+
+
+def _glide(smooth: bool) -> tuple[float, float, float]:
+    """A frictionless block released on the slope, 1.6 s later on the flat: its energy change
+    as a fraction of the drop, its speed and the exact speed sqrt(2 g (z0 - z))."""
+    bed = _arc_toe(0.1)
+    th = math.radians(30.0)
+    t, n = np.array([math.cos(th), -math.sin(th)]), np.array([math.sin(th), math.cos(th)])
+    p0 = bed[0] + 0.3 * t
+    poly = np.array([p0, p0 + 0.1 * t, p0 + 0.1 * t + 0.05 * n, p0 + 0.05 * n])
+    motion = PlanarContact((Wall(bed, smooth=smooth),), 0.0, 0.0025)
+    spec = RigidBodySpec("block", poly, 2000.0, motion)
+    df = integrate_dry(spec, 1.6, 5e-4)
+    z0, g = spec.centroid[1], 9.81
+    speed = np.hypot(df["u"], df["v"]).to_numpy()
+    energy = 0.5 * speed**2 + g * df["y"].to_numpy()
+    drop = z0 - df["y"].min()
+    exact = math.sqrt(2.0 * g * (z0 - df["y"].iloc[-1]))
+    return (energy[-1] - energy[0]) / (g * drop), speed[-1], exact
+
+
+def test_a_frictionless_body_glides_round_a_smooth_bend_keeping_its_energy():
+    # the toe sampled every 0.1 m (6 deg a vertex): with the normal interpolated along the
+    # smooth bed the block loses 0.20 % of its drop (measured; the flat face cannot follow the
+    # curve exactly) and reaches the flat at the exact speed to 0.1 %
+    change, speed, exact = _glide(smooth=True)
+    assert abs(change) < 0.01
+    assert speed == pytest.approx(exact, rel=0.01)
+    # the same polyline taken as corners: a plastic impulse at every vertex costs v^2
+    # (1 - cos 6 deg) each, 3.5 % in all (measured), which is why smooth exists
+    assert _glide(smooth=False)[0] < -0.02
