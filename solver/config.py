@@ -6,42 +6,104 @@ no water phase. Values with units carry them in their names or docstrings.
 
 from __future__ import annotations
 
+import enum
 import math
 from collections.abc import Collection
 from dataclasses import dataclass
 
-DIFFUSION_FORMS: dict[str, int] = {
-    "none": 0,
-    # paper Eqs. 6-12 as written: delta-rho over all phases and ghosts, renormalised correction
-    "incremental": 1,
-    # the same, restricted to same-phase neighbours and ghosts (SPEC §1.5 note)
-    "incremental_same_phase": 2,
-    # paper Eq. 7 taken literally: real density, uncorrected, all physical neighbours
-    "molteni": 3,
-    # the paper's "traditional" baseline as best reconstructed: same phase, no ghosts
-    "molteni_same_phase": 4,
-    # renormalised delta-SPH correction on the real density, same phase, no ghosts
-    "delta_sph_same_phase": 5,
-}
+# Every option string maps to an ``enum.IntEnum`` member whose value is the integer code the
+# numba kernels receive; kernels compare with the members (compile-time constants in numba), so
+# no option string is compared inside the step loop. The member name is the option string in
+# upper case.
 
-VISCOUS_WALLS: dict[str, int] = {"free_slip": 0, "no_slip": 1}
+
+class DiffusionForm(enum.IntEnum):
+    """Density diffusion form of the continuity equation (SPEC §1.5)."""
+
+    NONE = 0
+    # paper Eqs. 6-12 as written: delta-rho over all phases and ghosts, renormalised correction
+    INCREMENTAL = 1
+    # the same, restricted to same-phase neighbours and ghosts (SPEC §1.5 note)
+    INCREMENTAL_SAME_PHASE = 2
+    # paper Eq. 7 taken literally: real density, uncorrected, all physical neighbours
+    MOLTENI = 3
+    # the paper's "traditional" baseline as best reconstructed: same phase, no ghosts
+    MOLTENI_SAME_PHASE = 4
+    # renormalised delta-SPH correction on the real density, same phase, no ghosts
+    DELTA_SPH_SAME_PHASE = 5
+
+
+class ViscousWall(enum.IntEnum):
+    """Velocity the ghosts show the viscous and strain terms (SPEC §2.3)."""
+
+    FREE_SLIP = 0
+    NO_SLIP = 1
+
+
+class GranularRegime(enum.IntEnum):
+    """SPEC §1.8: which rho* and p_e a granular phase uses; "wetting" grains start dry and
+    switch (irreversibly) to the submerged regime on touching water (SPEC §1.9b, §5.5)."""
+
+    DRY = 0
+    SUBMERGED = 1
+    WETTING = 2
+
+
+class PorePressure(enum.IntEnum):
+    """SPEC §1.9b: A = evolved pore-water density (default), B = hydrostatic below the local
+    water surface, C = the literal reading p_pw = (rho_w0 / rho_0i) p_i."""
+
+    A = 0
+    B = 1
+    C = 2
+
+
+class Shifting(enum.IntEnum):
+    """Particle shifting of SPEC §1.11: off, one step, or two steps (grains, then water)."""
+
+    OFF = 0
+    ONE_STEP = 1
+    TWO_STEP = 2
+
+
+class ViscousIntegrator(enum.IntEnum):
+    """ "explicit": the viscous term inside RK4, under the step limit of Eq. 34 (the reference);
+    "rkl2": Runge-Kutta-Legendre super-time-stepping of the viscous term, Strang-split."""
+
+    EXPLICIT = 0
+    RKL2 = 1
+
+
+class PressureGradient(enum.IntEnum):
+    """ "symmetric": -(p_i + p_j) grad W of Eq. 17 (momentum conserving, zeroth-order
+    inconsistent on a disordered set); "corrected": -L_i (p_j - p_i) grad W (first order)."""
+
+    SYMMETRIC = 0
+    CORRECTED = 1
+
+
+class VelocityDivergence(enum.IntEnum):
+    """ "plain": sum (u_j - u_i) . grad W V_j of Eq. 6; "corrected": with the renormalisation
+    L_i, exact for a linear velocity on a strained lattice."""
+
+    PLAIN = 0
+    CORRECTED = 1
+
+
+def _codes(options: type[enum.IntEnum], upper: bool = False) -> dict[str, int]:
+    """Option string -> integer code of an option enum (names lower case unless ``upper``)."""
+    return {(m.name if upper else m.name.lower()): int(m) for m in options}
+
+
+DIFFUSION_FORMS: dict[str, int] = _codes(DiffusionForm)
+VISCOUS_WALLS: dict[str, int] = _codes(ViscousWall)
 WALL_PENETRATION_POLICIES = ("warn", "stop")
-# SPEC §1.8: which rho* and p_e a granular phase uses; "wetting" grains start dry and switch
-# (irreversibly) to the submerged regime on touching water (SPEC §1.9b, §5.5).
-GRANULAR_REGIMES: dict[str, int] = {"dry": 0, "submerged": 1, "wetting": 2}
-# SPEC §1.9b: A = evolved pore-water density (default), B = hydrostatic below the local water
-# surface, C = the literal reading p_pw = (rho_w0 / rho_0i) p_i.
-PORE_PRESSURE_OPTIONS: dict[str, int] = {"A": 0, "B": 1, "C": 2}
-SHIFTING_MODES = ("off", "one_step", "two_step")
-# "explicit": the viscous term inside RK4, under the step limit of Eq. 34 (the reference);
-# "rkl2": Runge-Kutta-Legendre super-time-stepping of the viscous term, Strang-split from RK4.
-VISCOUS_INTEGRATORS = ("explicit", "rkl2")
-# "symmetric": -(p_i + p_j) grad W of Eq. 17 (momentum conserving, zeroth-order inconsistent on
-# a disordered set); "corrected": -L_i (p_j - p_i) grad W (first-order consistent).
-PRESSURE_GRADIENTS = ("symmetric", "corrected")
-# "plain": sum (u_j - u_i) . grad W V_j of Eq. 6; "corrected": with the renormalisation L_i,
-# exact for a linear velocity on a strained lattice.
-VELOCITY_DIVERGENCES = ("plain", "corrected")
+GRANULAR_REGIMES: dict[str, int] = _codes(GranularRegime)
+PORE_PRESSURE_OPTIONS: dict[str, int] = _codes(PorePressure, upper=True)
+SHIFTING_MODES = tuple(_codes(Shifting))
+VISCOUS_INTEGRATORS = tuple(_codes(ViscousIntegrator))
+PRESSURE_GRADIENTS = tuple(_codes(PressureGradient))
+VELOCITY_DIVERGENCES = tuple(_codes(VelocityDivergence))
 
 
 class ConfigError(ValueError):
@@ -90,8 +152,8 @@ class Granular:
         check_choice("granular regime", self.regime, GRANULAR_REGIMES)
 
     @property
-    def regime_code(self) -> int:
-        return GRANULAR_REGIMES[self.regime]
+    def regime_code(self) -> GranularRegime:
+        return GranularRegime[self.regime.upper()]
 
 
 @dataclass(frozen=True)
@@ -157,16 +219,20 @@ class Physics:
             raise ConfigError(f"gravity must be finite, got {self.gravity_m_s2}")
 
     @property
-    def diffusion_code(self) -> int:
-        return DIFFUSION_FORMS[self.density_diffusion]
+    def diffusion_code(self) -> DiffusionForm:
+        return DiffusionForm[self.density_diffusion.upper()]
 
     @property
-    def viscous_wall_code(self) -> int:
-        return VISCOUS_WALLS[self.viscous_wall]
+    def viscous_wall_code(self) -> ViscousWall:
+        return ViscousWall[self.viscous_wall.upper()]
 
     @property
-    def pore_pressure_code(self) -> int:
-        return PORE_PRESSURE_OPTIONS[self.pore_pressure]
+    def pore_pressure_code(self) -> PorePressure:
+        return PorePressure[self.pore_pressure]
+
+    @property
+    def shifting_code(self) -> Shifting:
+        return Shifting[self.shifting.upper()]
 
 
 @dataclass(frozen=True)
@@ -250,6 +316,18 @@ class Numerics:
                 f"on_wall_penetration={self.on_wall_penetration!r}; expected one of "
                 f"{WALL_PENETRATION_POLICIES}"
             )
+
+    @property
+    def viscous_integrator_code(self) -> ViscousIntegrator:
+        return ViscousIntegrator[self.viscous_integrator.upper()]
+
+    @property
+    def pressure_gradient_code(self) -> PressureGradient:
+        return PressureGradient[self.pressure_gradient.upper()]
+
+    @property
+    def velocity_divergence_code(self) -> VelocityDivergence:
+        return VelocityDivergence[self.velocity_divergence.upper()]
 
     @property
     def h_m(self) -> float:

@@ -13,24 +13,23 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .kernels import dw_over_r
-from .particles import KIND_FLUID
-from .renormalisation import guarded_inverse
-
-NONE = 0
-INCREMENTAL = 1
-INCREMENTAL_SAME_PHASE = 2
-MOLTENI = 3
-MOLTENI_SAME_PHASE = 4
-DELTA_SPH_SAME_PHASE = 5
+from .config import DiffusionForm
+from .kernels import dw_over_r, separation
+from .neighbours import Csr
+from .particles import KIND_FLUID, ParticleArrays
+from .renormalisation import add_moment, guarded_inverse
 
 
 @njit(inline="always", cache=True)
 def includes(mode: int, kind_j: int, phase_i: int, phase_j: int) -> bool:
     """Whether neighbour j enters the diffusion sums of i for this form."""
     if kind_j != KIND_FLUID:
-        return mode in (INCREMENTAL, INCREMENTAL_SAME_PHASE)
-    if mode in (INCREMENTAL_SAME_PHASE, MOLTENI_SAME_PHASE, DELTA_SPH_SAME_PHASE):
+        return mode in (DiffusionForm.INCREMENTAL, DiffusionForm.INCREMENTAL_SAME_PHASE)
+    if mode in (
+        DiffusionForm.INCREMENTAL_SAME_PHASE,
+        DiffusionForm.MOLTENI_SAME_PHASE,
+        DiffusionForm.DELTA_SPH_SAME_PHASE,
+    ):
         return phase_i == phase_j
     return True
 
@@ -38,13 +37,17 @@ def includes(mode: int, kind_j: int, phase_i: int, phase_j: int) -> bool:
 @njit(inline="always", cache=True)
 def is_corrected(mode: int) -> bool:
     """Forms with the renormalised gradient correction G_i + G_j."""
-    return mode in (INCREMENTAL, INCREMENTAL_SAME_PHASE, DELTA_SPH_SAME_PHASE)
+    return mode in (
+        DiffusionForm.INCREMENTAL,
+        DiffusionForm.INCREMENTAL_SAME_PHASE,
+        DiffusionForm.DELTA_SPH_SAME_PHASE,
+    )
 
 
 @njit(inline="always", cache=True)
 def diffused_field(mode: int, kind_j: int, rho: float, rho0: float, p: float, c0: float) -> float:
     """delta-rho (ghosts: p_s / c0^2, Eqs. 9-10) for the incremental forms, rho otherwise."""
-    if mode in (INCREMENTAL, INCREMENTAL_SAME_PHASE):
+    if mode in (DiffusionForm.INCREMENTAL, DiffusionForm.INCREMENTAL_SAME_PHASE):
         if kind_j != KIND_FLUID:
             return p / (c0 * c0)
         return rho - rho0
@@ -69,15 +72,10 @@ def diffused_field_array(
 
 @njit(parallel=True, fastmath=True, cache=True)
 def diffusion_gradient(
-    x: np.ndarray,
-    y: np.ndarray,
+    pt: ParticleArrays,
+    nl: Csr,
     field: np.ndarray,
-    vol: np.ndarray,
-    phase: np.ndarray,
-    kind: np.ndarray,
     member: np.ndarray,
-    nstart: np.ndarray,
-    nindex: np.ndarray,
     h: float,
     mode: int,
     grad_x: np.ndarray,
@@ -91,6 +89,13 @@ def diffusion_gradient(
     sum, so that G is exact for a linear field even where the set is truncated (interface,
     wall).
     """
+    x = pt.x
+    y = pt.y
+    vol = pt.vol
+    phase = pt.phase
+    kind = pt.kind
+    nstart = nl.start
+    nindex = nl.index
     s2 = 4.0 * h * h
     for i in prange(n_owned):
         if kind[i] != KIND_FLUID or not member[i]:
@@ -105,15 +110,11 @@ def diffusion_gradient(
             j = nindex[k]
             if not (member[j] and includes(mode, kind[j], phase[i], phase[j])):
                 continue
-            rx = x[i] - x[j]
-            ry = y[i] - y[j]
-            r2 = rx * rx + ry * ry
+            rx, ry, r2 = separation(x, y, i, j)
             if r2 >= s2:
                 continue
             fv = dw_over_r(np.sqrt(r2), h) * vol[j]
-            b11 -= rx * rx * fv
-            b12 -= rx * ry * fv
-            b22 -= ry * ry * fv
+            b11, b12, b22 = add_moment(b11, b12, b22, rx, ry, fv)
             df = field[j] - fi
             sx += df * rx * fv
             sy += df * ry * fv

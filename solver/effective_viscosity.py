@@ -16,21 +16,20 @@ from collections.abc import Sequence
 import numpy as np
 from numba import njit, prange
 
-from .config import GRANULAR_REGIMES, Phase
+from .config import GranularRegime, Phase
 from .kernels import dw_over_r, w
 from .les import eddy_viscosity
-from .particles import KIND_FLUID
+from .neighbours import Csr
+from .particles import KIND_FLUID, ParticleArrays
 from .renormalisation import guarded_inverse
 from .rheology import regularised_viscosity
+from .state import StageConstants, Workspace
 from .strain_rate import shear_rate
 
 # Columns of the per-phase table the kernel reads.
 T_GRANULAR, T_REGIME, T_DS, T_RHO_DRY, T_RHO_SUB, T_MU1, T_MU2, T_I0, T_M, T_EMIN, T_EMAX, T_ETA = (
     range(12)
 )
-DRY = GRANULAR_REGIMES["dry"]
-SUBMERGED = GRANULAR_REGIMES["submerged"]
-WETTING = GRANULAR_REGIMES["wetting"]
 
 
 def phase_table(phases: Sequence[Phase], water_phase: int) -> np.ndarray:
@@ -64,42 +63,54 @@ def phase_table(phases: Sequence[Phase], water_phase: int) -> np.ndarray:
 @njit(inline="always", cache=True)
 def is_submerged(regime: int, wet: int) -> bool:
     """Submerged regime (rho* = c_d rho_w, p_e net of pore pressure) for this grain."""
-    return regime == SUBMERGED or (regime == WETTING and wet != 0)
+    return regime == GranularRegime.SUBMERGED or (regime == GranularRegime.WETTING and wet != 0)
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def _granular_viscosity(
+    table: np.ndarray, ph: int, wet: int, g: float, sw: float, sp: float, spp: float
+) -> tuple[float, float]:
+    """eta_phys of a granular particle (Eq. 27) and its effective pressure p_e (Eq. 28,
+    Terzaghi: net of the pore pressure when submerged) from the Shepard sums."""
+    submerged = is_submerged(int(table[ph, T_REGIME]), wet)
+    p_eff = (sp - spp) / sw if submerged else sp / sw
+    p_eff = max(p_eff, 0.0)
+    e = regularised_viscosity(
+        g,
+        p_eff,
+        table[ph, T_DS],
+        table[ph, T_RHO_SUB] if submerged else table[ph, T_RHO_DRY],
+        table[ph, T_MU1],
+        table[ph, T_MU2],
+        table[ph, T_I0],
+        table[ph, T_M],
+        table[ph, T_EMIN],
+        table[ph, T_EMAX],
+    )
+    return e, p_eff
 
 
 @njit(parallel=True, fastmath=True, cache=True)
 def update_viscosity(
-    x: np.ndarray,
-    y: np.ndarray,
-    u: np.ndarray,
-    v: np.ndarray,
-    rho: np.ndarray,
-    p: np.ndarray,
-    p_pore: np.ndarray,
-    vol: np.ndarray,
-    kind: np.ndarray,
-    phase: np.ndarray,
-    wet: np.ndarray,
-    uvx: np.ndarray,
-    uvy: np.ndarray,
-    nstart: np.ndarray,
-    nindex: np.ndarray,
-    h: float,
-    table: np.ndarray,
-    water_phase: int,
-    cs_l_squared: float,
-    eta: np.ndarray,
-    gdot: np.ndarray,
-    pe: np.ndarray,
-    phi_p: np.ndarray,
-    water_fraction: np.ndarray,
-    n_owned: int,
+    pt: ParticleArrays, wk: Workspace, nl: Csr, k: StageConstants, table: np.ndarray, n_owned: int
 ) -> None:
-    """Set eta (and the diagnostics gdot, pe, phi_p, water_fraction) of every fluid particle.
+    """Set ``pt.eta`` (and the diagnostics gdot, pe, phi_p, ``wk.water_fraction``) of every
+    fluid particle from the phase ``table`` (:func:`phase_table`).
 
-    ``p_pore`` is the pressure that the pore-water average sees: the pore pressure of a wet
+    ``wk.p_pore`` is the pressure that the pore-water average sees: the pore pressure of a wet
     grain, the pressure of a water particle, the pore ghost pressure of a ghost, 0 otherwise.
+    The loop is written out, not shared: moved into a helper, its sums round differently.
     """
+    # read-only arrays may be unpacked together; written ones one per line (solver.state)
+    x, y, u, v, rho = pt.x, pt.y, pt.u, pt.v, pt.rho
+    vol, kind, phase, wet = pt.vol, pt.kind, pt.phase, pt.wet
+    p, p_pore, uvx, uvy, nstart, nindex = wk.p, wk.p_pore, wk.uvx, wk.uvy, nl.start, nl.index
+    eta = pt.eta
+    gdot = pt.gdot
+    pe = pt.pe
+    phi_p = pt.phi_p
+    water_fraction = wk.water_fraction
+    h, water_phase, cs_l_squared = k.h, k.water_phase, k.cs_l_squared
     s2 = 4.0 * h * h
     w0 = w(0.0, h)
     for i in prange(n_owned):
@@ -108,13 +119,7 @@ def update_viscosity(
         ph = phase[i]
         ui = u[i]
         vi = v[i]
-        b11 = 0.0
-        b12 = 0.0
-        b22 = 0.0
-        t11 = 0.0
-        t12 = 0.0
-        t21 = 0.0
-        t22 = 0.0
+        b11 = b12 = b22 = t11 = t12 = t21 = t22 = 0.0
         wv_self = w0 * vol[i]
         sw = wv_self
         sp = p[i] * wv_self
@@ -122,8 +127,8 @@ def update_viscosity(
         phys = wv_self
         gran = wv_self if table[ph, T_GRANULAR] > 0.0 else 0.0
         water = wv_self if ph == water_phase else 0.0
-        for k in range(nstart[i], nstart[i + 1]):
-            j = nindex[k]
+        for kk in range(nstart[i], nstart[i + 1]):
+            j = nindex[kk]
             rx = x[i] - x[j]
             ry = y[i] - y[j]
             r2 = rx * rx + ry * ry
@@ -160,22 +165,7 @@ def update_viscosity(
         water_fraction[i] = water / phys
         e = table[ph, T_ETA]
         if table[ph, T_GRANULAR] > 0.0:
-            submerged = is_submerged(int(table[ph, T_REGIME]), wet[i])
-            p_eff = (sp - spp) / sw if submerged else sp / sw
-            p_eff = max(p_eff, 0.0)
-            pe[i] = p_eff
-            e = regularised_viscosity(
-                g,
-                p_eff,
-                table[ph, T_DS],
-                table[ph, T_RHO_SUB] if submerged else table[ph, T_RHO_DRY],
-                table[ph, T_MU1],
-                table[ph, T_MU2],
-                table[ph, T_I0],
-                table[ph, T_M],
-                table[ph, T_EMIN],
-                table[ph, T_EMAX],
-            )
+            e, pe[i] = _granular_viscosity(table, ph, wet[i], g, sw, sp, spp)
         eta[i] = e + eddy_viscosity(rho[i], g, cs_l_squared)
 
 

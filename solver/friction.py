@@ -15,7 +15,8 @@ import numpy as np
 from numba import njit, prange
 
 from .geometry import _signed_distance_point
-from .particles import KIND_FLUID
+from .particles import KIND_FLUID, ParticleArrays
+from .state import StageConstants, Workspace
 
 
 @njit(inline="always", fastmath=True, cache=True)
@@ -54,25 +55,29 @@ def friction_impulse(
 
 @njit(parallel=True, fastmath=True, cache=True)
 def apply_friction(
-    x: np.ndarray,
-    y: np.ndarray,
-    u: np.ndarray,
-    v: np.ndarray,
-    mass: np.ndarray,
-    kind: np.ndarray,
-    phase: np.ndarray,
+    pt: ParticleArrays,
+    wk: Workspace,
+    k: StageConstants,
     granular: np.ndarray,
     seg: np.ndarray,
-    d_ghost: float,
-    dx: float,
     mu_w: float,
     d_loss: float,
     dt: float,
-    fx: np.ndarray,
-    fy: np.ndarray,
     n_owned: int,
 ) -> None:
-    """Correct the velocities of granular particles near walls; ``f`` gets ``(J_n+J_t)/dt``."""
+    """Correct the velocities of granular particles near walls (``d_ghost = h``); the force
+    ``(J_n + J_t)/dt`` goes to ``wk.friction_x, wk.friction_y``."""
+    x = pt.x
+    y = pt.y
+    u = pt.u
+    v = pt.v
+    mass = pt.mass
+    kind = pt.kind
+    phase = pt.phase
+    fx = wk.friction_x
+    fy = wk.friction_y
+    d_ghost = k.h
+    dx = k.dx
     for i in prange(n_owned):
         fx[i] = 0.0
         fy[i] = 0.0

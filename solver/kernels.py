@@ -51,3 +51,14 @@ def dw_array(r: np.ndarray, h: float) -> np.ndarray:
     q = np.asarray(r, dtype=float) / h
     a = np.clip(1.0 - 0.5 * q, 0.0, None)
     return -ALPHA_2D / (h * h) * (5.0 * q / h) * a**3
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def separation(x: np.ndarray, y: np.ndarray, i: int, j: int) -> tuple[float, float, float]:
+    """``r_i - r_j`` and its squared length: the first lines of every pair loop.
+
+    Written exactly as the loops wrote them, so the sums keep their floating-point order.
+    """
+    rx = x[i] - x[j]
+    ry = y[i] - y[j]
+    return rx, ry, rx * rx + ry * ry

@@ -9,9 +9,18 @@ by more than the skin; :meth:`NeighbourList.is_stale` tells when to rebuild.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
+
+
+class Csr(NamedTuple):
+    """Neighbour lists as the kernels take them: the candidates of i are
+    ``index[start[i]:start[i+1]]``."""
+
+    start: np.ndarray
+    index: np.ndarray
 
 
 @dataclass
@@ -40,8 +49,9 @@ class NeighbourList:
         return 2.0 * self.max_drift(x, y) >= self.skin_length
 
     @property
-    def n_pairs(self) -> int:
-        return int(self.start[-1])
+    def csr(self) -> Csr:
+        """The lists as a kernel bundle."""
+        return Csr(self.start, self.index)
 
 
 def cell_layout(

@@ -7,11 +7,45 @@ cell-sorted order serves every pair loop; ``kind`` tells them apart.
 from __future__ import annotations
 
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 import numpy as np
 
 KIND_FLUID = 0
 KIND_GHOST = 1
+
+
+class ParticleArrays(NamedTuple):
+    """The arrays of a :class:`ParticleSet` as one named bundle for the numba kernels.
+
+    Kernels take this instead of two dozen positional arrays, so that no two of them can be
+    swapped unseen; the fields are those of :class:`ParticleSet`, in the same order.
+    """
+
+    x: np.ndarray
+    y: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    rho: np.ndarray
+    rho0: np.ndarray
+    mass: np.ndarray
+    eta: np.ndarray
+    vol: np.ndarray
+    nx: np.ndarray
+    ny: np.ndarray
+    uw: np.ndarray
+    vw: np.ndarray
+    phase: np.ndarray
+    kind: np.ndarray
+    ids: np.ndarray
+    awx: np.ndarray
+    awy: np.ndarray
+    body: np.ndarray
+    rho_w: np.ndarray
+    wet: np.ndarray
+    pe: np.ndarray
+    gdot: np.ndarray
+    phi_p: np.ndarray
 
 
 @dataclass
@@ -65,6 +99,10 @@ class ParticleSet:
     @property
     def n_fluid(self) -> int:
         return int(np.count_nonzero(self.kind == KIND_FLUID))
+
+    def arrays(self) -> ParticleArrays:
+        """The current arrays as a kernel bundle (views: what a kernel writes, the set holds)."""
+        return ParticleArrays(*(getattr(self, f.name) for f in fields(self)))
 
     def take(self, index: np.ndarray) -> None:
         """Reorder (or subset) every array in place by an index array."""

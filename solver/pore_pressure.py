@@ -13,10 +13,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from .config import PorePressure
 from .kernels import w
-from .particles import KIND_FLUID
-
-OPTION_A, OPTION_B, OPTION_C = 0, 1, 2
+from .neighbours import Csr
+from .particles import KIND_FLUID, ParticleArrays
+from .state import StageConstants, Workspace
 
 
 def hydrostatic_pore_density(
@@ -41,32 +42,31 @@ def local_water_surface(
 
 @njit(parallel=True, fastmath=True, cache=True)
 def fill_pore_pressure(
-    option: int,
-    x: np.ndarray,
-    y: np.ndarray,
-    p: np.ndarray,
-    rho_w: np.ndarray,
-    rho0: np.ndarray,
-    kind: np.ndarray,
-    phase: np.ndarray,
-    wet: np.ndarray,
+    pt: ParticleArrays,
+    wk: Workspace,
+    k: StageConstants,
     granular: np.ndarray,
-    water_phase: int,
-    rho_w0: float,
-    c0: float,
-    g: float,
     surface: np.ndarray,
-    x0: float,
-    dx: float,
-    p_pore: np.ndarray,
     n_owned: int,
 ) -> None:
     """The pressure the pore-water averages see, per physical particle (ghosts: update_ghosts).
 
     Water particles show their own pressure (the pore water connects to the ambient water),
-    wet grains their pore pressure by the chosen option, dry grains and other phases zero.
-    ``granular[phase]`` flags the granular phases.
+    wet grains their pore pressure by the option ``k.pore_option``, dry grains and other
+    phases zero; written to ``wk.p_pore``. ``granular[phase]`` flags the granular phases;
+    ``surface`` is the water surface per x-bin of width dx from ``k.x_min`` (option B).
     """
+    x = pt.x
+    y = pt.y
+    rho_w = pt.rho_w
+    rho0 = pt.rho0
+    kind = pt.kind
+    phase = pt.phase
+    wet = pt.wet
+    p = wk.p
+    p_pore = wk.p_pore
+    option, water_phase, rho_w0, c0, g = k.pore_option, k.water_phase, k.rho_w0, k.c0, k.g_abs
+    x0, dx = k.x_min, k.dx
     nb = surface.size
     for i in prange(n_owned):
         if kind[i] != KIND_FLUID:
@@ -75,9 +75,9 @@ def fill_pore_pressure(
         if ph == water_phase:
             p_pore[i] = p[i]
         elif granular[ph] and wet[i] != 0:
-            if option == OPTION_A:
+            if option == PorePressure.A:
                 p_pore[i] = c0 * c0 * (rho_w[i] - rho_w0)
-            elif option == OPTION_C:
+            elif option == PorePressure.C:
                 p_pore[i] = rho_w0 / rho0[i] * p[i]
             else:
                 k = min(max(int((x[i] - x0) / dx), 0), nb - 1)
@@ -88,34 +88,32 @@ def fill_pore_pressure(
 
 @njit(cache=True)
 def wet_grains(
-    candidates: np.ndarray,
-    x: np.ndarray,
-    y: np.ndarray,
-    p: np.ndarray,
-    vol: np.ndarray,
-    rho0: np.ndarray,
-    kind: np.ndarray,
-    phase: np.ndarray,
-    nstart: np.ndarray,
-    nindex: np.ndarray,
-    h: float,
-    water_phase: int,
-    rho_w0: float,
-    c0: float,
-    rho_w: np.ndarray,
-    wet: np.ndarray,
+    candidates: np.ndarray, pt: ParticleArrays, wk: Workspace, nl: Csr, k: StageConstants
 ) -> None:
     """Switch grains to wet and start their pore water (SPEC §1.9b wetting rule).
 
     ``p_pw`` starts as the Shepard average of the neighbouring water pressures, or
     ``(rho_w0/rho_0i) max(p_i, 0)`` with no water neighbour; ``rho_w = rho_w0 + p_pw/c0^2``.
+    Pressures from ``wk.p``; sets ``pt.rho_w`` and ``pt.wet`` of the ``candidates``.
     """
+    x = pt.x
+    y = pt.y
+    vol = pt.vol
+    rho0 = pt.rho0
+    kind = pt.kind
+    phase = pt.phase
+    rho_w = pt.rho_w
+    wet = pt.wet
+    p = wk.p
+    nstart = nl.start
+    nindex = nl.index
+    h, water_phase, rho_w0, c0 = k.h, k.water_phase, k.rho_w0, k.c0
     s2 = 4.0 * h * h
     for i in candidates:
         sw = 0.0
         sp = 0.0
-        for k in range(nstart[i], nstart[i + 1]):
-            j = nindex[k]
+        for kk in range(nstart[i], nstart[i + 1]):
+            j = nindex[kk]
             if kind[j] != KIND_FLUID or phase[j] != water_phase:
                 continue
             r2 = (x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2
@@ -131,24 +129,22 @@ def wet_grains(
 
 @njit(parallel=True, fastmath=True, cache=True)
 def pore_field(
-    rho: np.ndarray,
-    rho0: np.ndarray,
-    rho_w: np.ndarray,
-    p_pore: np.ndarray,
-    kind: np.ndarray,
-    phase: np.ndarray,
-    wet: np.ndarray,
-    water_phase: int,
-    rho_w0: float,
-    c0: float,
-    field_w: np.ndarray,
-    member: np.ndarray,
-    n_owned: int,
+    pt: ParticleArrays, wk: Workspace, k: StageConstants, member: np.ndarray, n_owned: int
 ) -> None:
     """delta-rho_w that the pore-water diffusion D^w smooths, and who takes part (SPEC §1.9b).
 
-    Wet grains: ``rho_w - rho_w0``; water: ``rho - rho0``; ghosts: ``p_pw,s / c0^2``.
+    Wet grains: ``rho_w - rho_w0``; water: ``rho - rho0``; ghosts: ``p_pw,s / c0^2``; into
+    ``wk.field_w``, with ``member`` set for those that take part.
     """
+    rho = pt.rho
+    rho0 = pt.rho0
+    rho_w = pt.rho_w
+    kind = pt.kind
+    phase = pt.phase
+    wet = pt.wet
+    p_pore = wk.p_pore
+    field_w = wk.field_w
+    water_phase, rho_w0, c0 = k.water_phase, k.rho_w0, k.c0
     for i in prange(n_owned):
         if kind[i] != KIND_FLUID:
             member[i] = 1

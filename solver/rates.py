@@ -10,175 +10,167 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from .config import DiffusionForm
 from .continuity import divergence_pair
-from .density_diffusion import NONE, diffusion_pair, includes, is_corrected
-from .kernels import dw_over_r
+from .density_diffusion import diffusion_pair, includes, is_corrected
+from .kernels import dw_over_r, separation
 from .momentum import harmonic_viscosity, pressure_pair, viscous_pair
-from .particles import KIND_FLUID
-from .renormalisation import guarded_inverse
+from .neighbours import Csr
+from .particles import KIND_FLUID, ParticleArrays
+from .renormalisation import add_moment, guarded_inverse
+from .state import StageConstants, Workspace
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def _pair_sums(
+    i: int,
+    pt: ParticleArrays,
+    wk: Workspace,
+    nl: Csr,
+    k: StageConstants,
+    pore_member: np.ndarray,
+    diffuse: bool,
+    diffuse_w: bool,
+) -> tuple:
+    """The neighbour sums of i: forces (fx, fy), the corrected-pressure sum (gpx, gpy),
+    B_i (b11, b12, b22), the velocity-gradient sums (sux, suy, svx, svy), the plain divergence
+    and the diffusion sums of the density and of the pore water (Eqs. 6, 11, 17)."""
+    # read-only here, so unpacked together (written arrays: one per line, see solver.state)
+    x, y, u, v, vol, eta = pt.x, pt.y, pt.u, pt.v, pt.vol, pt.eta
+    kind, phase, uw, vw, uvx, uvy = pt.kind, pt.phase, pt.uw, pt.vw, wk.uvx, wk.uvy
+    p, field, grad_x, grad_y, field_w = wk.p, wk.field, wk.grad_x, wk.grad_y, wk.field_w
+    pore_grad_x, pore_grad_y = wk.pore_grad_x, wk.pore_grad_y
+    h, mode, eps2, viscous = k.h, k.diffusion, k.eps2, k.explicit_viscosity
+    corrected_pressure, corrected_divergence = k.corrected_pressure, k.corrected_divergence
+    s2 = 4.0 * h * h
+    corrected_diffusion = is_corrected(mode)
+    corrected = corrected_pressure or corrected_divergence
+    fwi = field_w[i]
+    dsum_w = 0.0
+    ui = u[i]
+    vi = v[i]
+    pi = p[i]
+    etai = eta[i]
+    fi = field[i]
+    fx = fy = gpx = gpy = b11 = b12 = b22 = 0.0
+    sux = suy = svx = svy = div = dsum = 0.0
+    for kk in range(nl.start[i], nl.start[i + 1]):
+        j = nl.index[kk]
+        rx, ry, r2 = separation(x, y, i, j)
+        if r2 >= s2:
+            continue
+        fv = dw_over_r(np.sqrt(r2), h) * vol[j]
+        if kind[j] == KIND_FLUID:
+            ucx = u[j]
+            ucy = v[j]
+            uvj = u[j]
+            vvj = v[j]
+            etaij = harmonic_viscosity(etai, eta[j])
+        else:
+            ucx = uw[j]
+            ucy = vw[j]
+            uvj = uvx[j]
+            vvj = uvy[j]
+            etaij = 2.0 * etai
+        if corrected:
+            b11, b12, b22 = add_moment(b11, b12, b22, rx, ry, fv)
+        if corrected_divergence:
+            du = (ucx - ui) * fv
+            dv = (ucy - vi) * fv
+            sux += du * rx
+            suy += du * ry
+            svx += dv * rx
+            svy += dv * ry
+        else:
+            div += divergence_pair(ucx - ui, ucy - vi, fv, rx, ry)
+        if corrected_pressure:
+            dp = (p[j] - pi) * fv
+            gpx += dp * rx
+            gpy += dp * ry
+            px, py = 0.0, 0.0
+        else:
+            px, py = pressure_pair(pi, p[j], fv, rx, ry)
+        if viscous:
+            vx, vy = viscous_pair(etaij, fv, r2, eps2, ui - uvj, vi - vvj)
+        else:
+            vx, vy = 0.0, 0.0
+        fx += px + vx
+        fy += py + vy
+        if diffuse and includes(mode, kind[j], phase[i], phase[j]):
+            dsum += diffusion_pair(
+                field[j] - fi,
+                grad_x[i] + grad_x[j],
+                grad_y[i] + grad_y[j],
+                rx,
+                ry,
+                fv,
+                corrected_diffusion,
+            )
+        if diffuse_w and pore_member[j]:
+            dsum_w += diffusion_pair(
+                field_w[j] - fwi,
+                pore_grad_x[i] + pore_grad_x[j],
+                pore_grad_y[i] + pore_grad_y[j],
+                rx,
+                ry,
+                fv,
+                True,
+            )
+    return fx, fy, gpx, gpy, b11, b12, b22, sux, suy, svx, svy, div, dsum, dsum_w
 
 
 @njit(parallel=True, fastmath=True, cache=True)
 def fluid_rates(
-    x: np.ndarray,
-    y: np.ndarray,
-    u: np.ndarray,
-    v: np.ndarray,
-    rho: np.ndarray,
-    field: np.ndarray,
-    p: np.ndarray,
-    vol: np.ndarray,
-    eta: np.ndarray,
-    phase: np.ndarray,
-    kind: np.ndarray,
-    uw: np.ndarray,
-    vw: np.ndarray,
-    uvx: np.ndarray,
-    uvy: np.ndarray,
-    grad_x: np.ndarray,
-    grad_y: np.ndarray,
-    nstart: np.ndarray,
-    nindex: np.ndarray,
-    h: float,
-    gx: float,
-    gy: float,
-    c0: float,
-    delta: float,
-    mode: int,
-    refresh_diffusion: bool,
-    diffusion: np.ndarray,
-    ax: np.ndarray,
-    ay: np.ndarray,
-    drho: np.ndarray,
-    pore: bool,
-    wet: np.ndarray,
+    pt: ParticleArrays,
+    wk: Workspace,
+    nl: Csr,
+    k: StageConstants,
     pore_member: np.ndarray,
-    field_w: np.ndarray,
-    pore_grad_x: np.ndarray,
-    pore_grad_y: np.ndarray,
-    diffusion_w: np.ndarray,
-    rho_w: np.ndarray,
-    drho_w: np.ndarray,
-    viscous: bool,
-    eps2: float,
-    corrected_pressure: bool,
-    corrected_divergence: bool,
+    refresh_diffusion: bool,
     n_owned: int,
 ) -> None:
     """Accelerations (Eq. 17), density rates (Eq. 6) and pore-water density rates (§1.9b A).
 
-    With ``refresh_diffusion`` the diffusion term D_i (Eq. 6) of the diffused ``field`` is
-    evaluated in the same pass and stored in ``diffusion``, which later stages reuse (frozen D).
-    Ghost neighbours show ``(uw, vw)`` to continuity, ``(uvx, uvy)`` to viscosity and take the
-    viscosity of i. With ``pore`` a wet grain's pore water shares the mixture's volumetric
-    strain, ``drho_w/dt = -rho_w div + D^w``, where D^w is the frozen incremental diffusion of
-    ``field_w`` (delta-rho_w) over the pore members (water, wet grains, ghosts). Without
-    ``viscous`` the viscous term is left out (it is then integrated separately, see
-    :mod:`solver.super_time_stepping`); ``eps2`` regularises its denominator (Eq. 17).
+    With ``refresh_diffusion`` the diffusion term D_i (Eq. 6) of the diffused ``wk.field`` is
+    evaluated in the same pass and stored in ``wk.diffusion``, which later stages reuse (frozen
+    D). Ghost neighbours show ``(uw, vw)`` to continuity, ``(uvx, uvy)`` to viscosity and take
+    the viscosity of i. With ``k.pore_a`` a wet grain's pore water shares the mixture's
+    volumetric strain, ``drho_w/dt = -rho_w div + D^w``, where D^w is the frozen incremental
+    diffusion of ``field_w`` (delta-rho_w) over the ``pore_member`` particles (water, wet
+    grains, ghosts). Without ``k.explicit_viscosity`` the viscous term is left out (it is then
+    integrated separately, see :mod:`solver.super_time_stepping`); ``k.eps2`` regularises its
+    denominator (Eq. 17).
 
-    Kernel-gradient correction (L_i built in the same pass): with ``corrected_pressure`` the
+    Kernel-gradient correction (L_i built in the same pass): with ``k.corrected_pressure`` the
     pressure term is the difference form ``-L_i sum_j (p_j - p_i) grad_i W_ij V_j / rho_i``
     instead of the symmetric form of Eq. 17 (exact for a linear pressure, not momentum
-    conserving); with ``corrected_divergence`` the velocity divergence of Eq. 6 is
+    conserving); with ``k.corrected_divergence`` the velocity divergence of Eq. 6 is
     ``tr(L_i sum_j (u_j - u_i) grad_i W_ij V_j)``, exact for a linear velocity on any
     arrangement, so a strained lattice no longer reads a uniform strain as a compression.
     """
-    s2 = 4.0 * h * h
-    diffuse = refresh_diffusion and mode != NONE and delta > 0.0
-    corrected_diffusion = is_corrected(mode)
+    kind = pt.kind
+    wet = pt.wet
+    rho = pt.rho
+    rho_w = pt.rho_w
+    diffusion = wk.diffusion
+    diffusion_w = wk.diffusion_w
+    ax = wk.ax
+    ay = wk.ay
+    drho = wk.drho
+    drho_w = wk.drho_w
+    gx, gy, delta, pore = k.gx, k.gy, k.delta, k.pore_a
+    corrected_pressure, corrected_divergence = k.corrected_pressure, k.corrected_divergence
+    diffuse = refresh_diffusion and k.diffusion != DiffusionForm.NONE and delta > 0.0
     corrected = corrected_pressure or corrected_divergence
-    dcoef = delta * h * c0
+    dcoef = delta * k.h * k.c0
     for i in prange(n_owned):
         if kind[i] != KIND_FLUID:
             continue
         pore_i = pore and wet[i] != 0
         diffuse_w = pore_i and refresh_diffusion and delta > 0.0
-        fwi = field_w[i]
-        dsum_w = 0.0
-        ui = u[i]
-        vi = v[i]
-        pi = p[i]
-        etai = eta[i]
-        fi = field[i]
-        fx = 0.0
-        fy = 0.0
-        gpx = 0.0
-        gpy = 0.0
-        b11 = 0.0
-        b12 = 0.0
-        b22 = 0.0
-        sux = 0.0
-        suy = 0.0
-        svx = 0.0
-        svy = 0.0
-        div = 0.0
-        dsum = 0.0
-        for k in range(nstart[i], nstart[i + 1]):
-            j = nindex[k]
-            rx = x[i] - x[j]
-            ry = y[i] - y[j]
-            r2 = rx * rx + ry * ry
-            if r2 >= s2:
-                continue
-            fv = dw_over_r(np.sqrt(r2), h) * vol[j]
-            if kind[j] == KIND_FLUID:
-                ucx = u[j]
-                ucy = v[j]
-                uvj = u[j]
-                vvj = v[j]
-                etaij = harmonic_viscosity(etai, eta[j])
-            else:
-                ucx = uw[j]
-                ucy = vw[j]
-                uvj = uvx[j]
-                vvj = uvy[j]
-                etaij = 2.0 * etai
-            if corrected:
-                b11 -= rx * rx * fv
-                b12 -= rx * ry * fv
-                b22 -= ry * ry * fv
-            if corrected_divergence:
-                du = (ucx - ui) * fv
-                dv = (ucy - vi) * fv
-                sux += du * rx
-                suy += du * ry
-                svx += dv * rx
-                svy += dv * ry
-            else:
-                div += divergence_pair(ucx - ui, ucy - vi, fv, rx, ry)
-            if corrected_pressure:
-                dp = (p[j] - pi) * fv
-                gpx += dp * rx
-                gpy += dp * ry
-                px, py = 0.0, 0.0
-            else:
-                px, py = pressure_pair(pi, p[j], fv, rx, ry)
-            if viscous:
-                vx, vy = viscous_pair(etaij, fv, r2, eps2, ui - uvj, vi - vvj)
-            else:
-                vx, vy = 0.0, 0.0
-            fx += px + vx
-            fy += py + vy
-            if diffuse and includes(mode, kind[j], phase[i], phase[j]):
-                dsum += diffusion_pair(
-                    field[j] - fi,
-                    grad_x[i] + grad_x[j],
-                    grad_y[i] + grad_y[j],
-                    rx,
-                    ry,
-                    fv,
-                    corrected_diffusion,
-                )
-            if diffuse_w and pore_member[j]:
-                dsum_w += diffusion_pair(
-                    field_w[j] - fwi,
-                    pore_grad_x[i] + pore_grad_x[j],
-                    pore_grad_y[i] + pore_grad_y[j],
-                    rx,
-                    ry,
-                    fv,
-                    True,
-                )
+        fx, fy, gpx, gpy, b11, b12, b22, sux, suy, svx, svy, div, dsum, dsum_w = _pair_sums(
+            i, pt, wk, nl, k, pore_member, diffuse, diffuse_w
+        )
         if pore_i:
             if refresh_diffusion:
                 diffusion_w[i] = dcoef * dsum_w

@@ -27,3 +27,15 @@ def guarded_inverse(b11: float, b12: float, b22: float) -> tuple[float, float, f
         return 1.0, 0.0, 1.0
     det = b11 * b22 - b12 * b12
     return b22 / det, -b12 / det, b11 / det
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def add_moment(
+    b11: float, b12: float, b22: float, rx: float, ry: float, fv: float
+) -> tuple[float, float, float]:
+    """One pair's term of ``B_i = sum_j (r_j - r_i) (x) grad_i W_ij V_j`` (Eqs. 12, 23).
+
+    ``(rx, ry) = r_i - r_j`` and ``fv = W'/r V_j``, so the term is ``-r r^T fv``; shared by
+    every pass that builds L_i, in the order the passes summed it.
+    """
+    return b11 - rx * rx * fv, b12 - rx * ry * fv, b22 - ry * ry * fv

@@ -17,12 +17,6 @@ PAPANASTASIOU_LIMIT = 1e-8
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def friction_coefficient(inertial: float, mu1: float, mu2: float, i0: float) -> float:
-    """mu(I) of paper Eq. 25 (mu1 at I = 0, mu2 as I -> infinity)."""
-    return mu1 + (mu2 - mu1) * inertial / (i0 + inertial)
-
-
-@njit(inline="always", fastmath=True, cache=True)
 def regularised_viscosity(
     gdot: float,
     pe: float,

@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -27,7 +28,8 @@ from .free_surface import (
     detect_free_surface,
     free_surface_distance,
 )
-from .kernels import dw_over_r, w
+from .kernels import dw_over_r, separation, w
+from .neighbours import Csr
 from .particles import KIND_FLUID
 
 # Relative margin on l_i^2: neighbours tied with the nearest free-surface particle (a lattice's
@@ -93,31 +95,40 @@ class ShiftReport:
     min_lambda: float
 
 
+class ShiftCoefficients(NamedTuple):
+    """Constants of one shifting call (Eq. 31): ``scale = c U_max h dt``; ``anti_clustering``
+    and ``exponent`` are R and n; ``vicinity_lead`` is the leading term of the V_r bracket (1
+    with erratum E6, 0 literal); ``cap`` the largest |dr| in metres."""
+
+    scale: float
+    anti_clustering: float
+    exponent: float
+    vicinity_lead: float
+    cap: float
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def shift_vectors(
     x: np.ndarray,
     y: np.ndarray,
     vol: np.ndarray,
+    nl: Csr,
     movable: np.ndarray,
     member: np.ndarray,
     flag: np.ndarray,
     l_fs: np.ndarray,
-    nstart: np.ndarray,
-    nindex: np.ndarray,
     h: float,
     dx: float,
-    scale: float,
-    anti_clustering: float,
-    exponent: float,
-    vicinity_lead: float,
-    cap: float,
+    c: ShiftCoefficients,
 ) -> tuple[np.ndarray, np.ndarray]:
     """Shift (dx_i, dy_i) of Eq. 31 for every movable particle; zero elsewhere.
 
-    ``scale = c U_max h dt``; ``vicinity_lead`` is the leading term of the V_r bracket (1 with
-    erratum E6, 0 literal); ``l_fs`` from :func:`free_surface_distance`; ``cap`` in metres.
-    Member neighbours (physical and ghosts) enter the sum.
+    ``l_fs`` from :func:`free_surface_distance`; ``c`` the constants of the call. Member
+    neighbours (physical and ghosts) enter the sum.
     """
+    nstart = nl.start
+    nindex = nl.index
+    scale, anti_clustering, exponent, vicinity_lead, cap = c
     n_total = x.shape[0]
     sx = np.zeros(n_total)
     sy = np.zeros(n_total)
@@ -135,9 +146,7 @@ def shift_vectors(
             j = nindex[k]
             if not member[j]:
                 continue
-            rx = x[i] - x[j]
-            ry = y[i] - y[j]
-            r2 = rx * rx + ry * ry
+            rx, ry, r2 = separation(x, y, i, j)
             if r2 >= r2max:
                 continue
             r = np.sqrt(r2)
@@ -161,9 +170,7 @@ def shift_particles(
     y: np.ndarray,
     vol: np.ndarray,
     kind: np.ndarray,
-    phase: np.ndarray,
-    nstart: np.ndarray,
-    nindex: np.ndarray,
+    nl: Csr,
     h: float,
     dx: float,
     dt: float,
@@ -178,9 +185,9 @@ def shift_particles(
     an earlier one; within a step all shifts are computed before any particle moves. Ghosts
     (kind 1) never move. Every physical member is classified, not only the movable ones, so that
     e.g. the dry surface of a slide counts as free surface for the water next to it in step 2;
-    ``n_free_surface`` counts the movable ones. ``phase`` is not read: the masks already encode
-    the phases of each step. Positions of periodic images
-    (beyond ``len(nstart) - 1``) and the neighbour list are left to the caller.
+    ``n_free_surface`` counts the movable ones; the masks encode the phases of each step.
+    Positions of periodic images (beyond ``len(nl.start) - 1``) and the neighbour list are
+    left to the caller.
     """
     physical = np.asarray(kind) == KIND_FLUID
     n_fs: list[int] = []
@@ -188,6 +195,10 @@ def shift_particles(
     min_lambda = math.inf
     scale = params.coefficient * u_max * h * dt
     lead = 0.0 if params.literal_vicinity else 1.0
+    coefficients = ShiftCoefficients(
+        scale, params.anti_clustering, params.exponent, lead, params.max_shift_dx * dx
+    )
+    nstart, nindex = nl.start, nl.index
     n_owned = len(nstart) - 1
     for movable_mask, member_mask in steps:
         member = np.ascontiguousarray(member_mask, dtype=np.bool_)
@@ -206,24 +217,7 @@ def shift_particles(
             params.lambda_interior,
         )
         l_fs = free_surface_distance(x, y, movable, member, flag, nstart, nindex, h)
-        sx, sy = shift_vectors(
-            x,
-            y,
-            vol,
-            movable,
-            member,
-            flag,
-            l_fs,
-            nstart,
-            nindex,
-            h,
-            dx,
-            scale,
-            params.anti_clustering,
-            params.exponent,
-            lead,
-            params.max_shift_dx * dx,
-        )
+        sx, sy = shift_vectors(x, y, vol, nl, movable, member, flag, l_fs, h, dx, coefficients)
         x += sx
         y += sy
         n_fs.append(int(np.count_nonzero(movable[:n_owned] & (flag[:n_owned] == FREE_SURFACE))))

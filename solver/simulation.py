@@ -333,7 +333,7 @@ def _checkpoint_payload(
     pt, n = integ.particles, integ.n_owned
     arrays = {f"particles.{f.name}": getattr(pt, f.name) for f in fields(ParticleSet)}
     arrays["built.x"], arrays["built.y"] = integ.neighbours.x_built, integ.neighbours.y_built
-    arrays.update({f"work.{f.name}": getattr(integ.work, f.name)[:n] for f in fields(Workspace)})
+    arrays.update({f"work.{name}": getattr(integ.work, name)[:n] for name in Workspace._fields})
     arrays["penetrated"] = np.array(sorted(penetrated), dtype=np.int64)
     coupler = integ.coupler
     n_bodies = len(coupler.bodies) if coupler else 0
@@ -428,8 +428,8 @@ def _resume_integrator(saved: Checkpoint, integ: RK4Integrator) -> None:
     try:
         for f in fields(ParticleSet):
             getattr(pt, f.name)[:] = a[f"particles.{f.name}"][here]
-        for f in fields(Workspace):
-            getattr(integ.work, f.name)[:n] = a[f"work.{f.name}"][here]
+        for name in Workspace._fields:
+            getattr(integ.work, name)[:n] = a[f"work.{name}"][here]
         if integ.coupler is not None:
             nb = len(integ.coupler.bodies)
             integ.coupler.offsets = [a[f"body{b}.offsets"].copy() for b in range(nb)]

@@ -14,13 +14,35 @@ viscosity makes the mu(I) nonlinearity lag by at most half a step.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
-from .kernels import dw_over_r
+from .kernels import dw_over_r, separation
 from .momentum import harmonic_viscosity, viscous_pair
-from .particles import KIND_FLUID
+from .neighbours import Csr
+from .particles import KIND_FLUID, ParticleArrays
+from .state import StageConstants, Workspace
+
+
+class Rkl2Arrays(NamedTuple):
+    """Velocities of RKL2 stages 0, j-1 and j-2 and the viscous rates L(Y_0), L(Y_(j-1))."""
+
+    u0: np.ndarray
+    v0: np.ndarray
+    u1: np.ndarray
+    v1: np.ndarray
+    u2: np.ndarray
+    v2: np.ndarray
+    l0x: np.ndarray
+    l0y: np.ndarray
+    l1x: np.ndarray
+    l1y: np.ndarray
+
+    @classmethod
+    def allocate(cls, n: int) -> Rkl2Arrays:
+        return cls(*(np.zeros(n) for _ in cls._fields))
 
 
 def rkl2_stages(tau: float, dt_explicit: float) -> int:
@@ -53,36 +75,39 @@ def rkl2_coefficients(s: int) -> np.ndarray:
 
 @njit(parallel=True, fastmath=True, cache=True)
 def viscous_rates(
-    x: np.ndarray,
-    y: np.ndarray,
-    u: np.ndarray,
-    v: np.ndarray,
-    rho: np.ndarray,
-    vol: np.ndarray,
-    eta: np.ndarray,
-    kind: np.ndarray,
-    uvx: np.ndarray,
-    uvy: np.ndarray,
-    nstart: np.ndarray,
-    nindex: np.ndarray,
-    h: float,
-    eps2: float,
+    pt: ParticleArrays,
+    wk: Workspace,
+    nl: Csr,
+    k: StageConstants,
     ax: np.ndarray,
     ay: np.ndarray,
     n_owned: int,
 ) -> None:
-    """The viscous acceleration alone (the viscous part of Eq. 17, as in the fused pass)."""
+    """The viscous acceleration alone (the viscous part of Eq. 17, as in the fused pass);
+    ghosts show their viscous velocity ``wk.uvx, wk.uvy``."""
+    x = pt.x
+    y = pt.y
+    u = pt.u
+    v = pt.v
+    rho = pt.rho
+    vol = pt.vol
+    eta = pt.eta
+    kind = pt.kind
+    uvx = wk.uvx
+    uvy = wk.uvy
+    nstart = nl.start
+    nindex = nl.index
+    h = k.h
+    eps2 = k.eps2
     s2 = 4.0 * h * h
     for i in prange(n_owned):
         if kind[i] != KIND_FLUID:
             continue
         fx = 0.0
         fy = 0.0
-        for k in range(nstart[i], nstart[i + 1]):
-            j = nindex[k]
-            rx = x[i] - x[j]
-            ry = y[i] - y[j]
-            r2 = rx * rx + ry * ry
+        for kk in range(nstart[i], nstart[i + 1]):
+            j = nindex[kk]
+            rx, ry, r2 = separation(x, y, i, j)
             if r2 >= s2:
                 continue
             fv = dw_over_r(np.sqrt(r2), h) * vol[j]
@@ -103,29 +128,29 @@ def viscous_rates(
 
 @njit(parallel=True, fastmath=True, cache=True)
 def rkl2_combine(
-    mu: float,
-    nu: float,
-    mu_t: float,
-    gamma_t: float,
+    coef: np.ndarray,
     tau: float,
     kind: np.ndarray,
-    u0: np.ndarray,
-    v0: np.ndarray,
-    u1: np.ndarray,
-    v1: np.ndarray,
-    u2: np.ndarray,
-    v2: np.ndarray,
-    l0x: np.ndarray,
-    l0y: np.ndarray,
-    l1x: np.ndarray,
-    l1y: np.ndarray,
+    st: Rkl2Arrays,
     u: np.ndarray,
     v: np.ndarray,
     n_owned: int,
 ) -> None:
     """One RKL2 stage, written to (u, v):
     ``Y_j = mu Y_(j-1) + nu Y_(j-2) + (1 - mu - nu) Y_0 + tau (mu~ L(Y_(j-1)) + gamma~ L(Y_0))``
-    with Y_(j-1) = (u1, v1) and Y_(j-2) = (u2, v2)."""
+    with ``coef = (mu, nu, mu~, gamma~)`` (a row of :func:`rkl2_coefficients`), Y_(j-1) =
+    (u1, v1) and Y_(j-2) = (u2, v2) of ``st``."""
+    mu, nu, mu_t, gamma_t = coef[0], coef[1], coef[2], coef[3]
+    u0 = st.u0
+    v0 = st.v0
+    u1 = st.u1
+    v1 = st.v1
+    u2 = st.u2
+    v2 = st.v2
+    l0x = st.l0x
+    l0y = st.l0y
+    l1x = st.l1x
+    l1y = st.l1y
     c0 = 1.0 - mu - nu
     for i in prange(n_owned):
         if kind[i] != KIND_FLUID:

@@ -12,11 +12,11 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from .kernels import w
-from .particles import KIND_FLUID, KIND_GHOST
-
-FREE_SLIP = 0
-NO_SLIP = 1
+from .config import ViscousWall
+from .kernels import separation, w
+from .neighbours import Csr
+from .particles import KIND_FLUID, KIND_GHOST, ParticleArrays
+from .state import StageConstants, Workspace
 
 
 @njit(inline="always", fastmath=True, cache=True)
@@ -28,7 +28,7 @@ def viscous_ghost_velocity(
     Free slip mirrors the normal part of the interpolated relative velocity and keeps its
     tangential part; no slip mirrors all of it (Adami et al. 2012).
     """
-    if mode == NO_SLIP:
+    if mode == ViscousWall.NO_SLIP:
         return 2.0 * uw - ut, 2.0 * vw - vt
     un = (ut - uw) * nx + (vt - vw) * ny
     return ut - 2.0 * un * nx, vt - 2.0 * un * ny
@@ -36,69 +36,40 @@ def viscous_ghost_velocity(
 
 @njit(parallel=True, fastmath=True, cache=True)
 def update_ghosts(
-    x: np.ndarray,
-    y: np.ndarray,
-    u: np.ndarray,
-    v: np.ndarray,
-    rho: np.ndarray,
-    p: np.ndarray,
-    kind: np.ndarray,
-    nx: np.ndarray,
-    ny: np.ndarray,
-    uw: np.ndarray,
-    vw: np.ndarray,
-    awx: np.ndarray,
-    awy: np.ndarray,
-    nstart: np.ndarray,
-    nindex: np.ndarray,
-    h: float,
-    gx: float,
-    gy: float,
-    c0: float,
-    mode: int,
-    uvx: np.ndarray,
-    uvy: np.ndarray,
-    grad_x: np.ndarray,
-    grad_y: np.ndarray,
-    pore: bool,
-    phase: np.ndarray,
-    wet: np.ndarray,
-    water_phase: int,
-    rho_w0: float,
-    p_pore: np.ndarray,
-    pore_grad_x: np.ndarray,
-    pore_grad_y: np.ndarray,
-    n_owned: int,
+    pt: ParticleArrays, wk: Workspace, nl: Csr, k: StageConstants, n_owned: int
 ) -> None:
     """Ghost pressure (Eq. 36), viscous velocity and hydrostatic delta-rho gradient.
 
-    ``grad`` receives ``G_s = rho_bar_s (g - a_s) / c0^2`` (SPEC §1.5: the gradient Eq. 36
-    assumes), which the incremental diffusion uses for ghost neighbours. With ``pore`` the
-    ghost pore pressure goes to ``p_pore`` and its gradient ``rho_w0 (g - a_s)/c0^2`` to
-    ``pore_grad``.
+    Writes ``wk.p`` and ``wk.uvx, wk.uvy`` of the ghosts; ``wk.grad`` receives
+    ``G_s = rho_bar_s (g - a_s) / c0^2`` (SPEC §1.5: the gradient Eq. 36 assumes), which the
+    incremental diffusion uses for ghost neighbours. With ``k.pore`` the ghost pore pressure
+    goes to ``wk.p_pore`` and its gradient ``rho_w0 (g - a_s)/c0^2`` to ``wk.pore_grad``.
     """
+    # read arrays unpacked together; written ones one per line (see solver.state)
+    x, y, u, v, rho, kind, phase, wet = pt.x, pt.y, pt.u, pt.v, pt.rho, pt.kind, pt.phase, pt.wet
+    nx, ny, uw, vw, awx, awy = pt.nx, pt.ny, pt.uw, pt.vw, pt.awx, pt.awy
+    p = wk.p
+    uvx = wk.uvx
+    uvy = wk.uvy
+    grad_x = wk.grad_x
+    grad_y = wk.grad_y
+    p_pore = wk.p_pore
+    pore_grad_x = wk.pore_grad_x
+    pore_grad_y = wk.pore_grad_y
+    nstart, nindex = nl.start, nl.index
+    h, gx, gy, c0, mode, pore = k.h, k.gx, k.gy, k.c0, k.viscous_wall, k.pore
+    water_phase, rho_w0 = k.water_phase, k.rho_w0
     s2 = 4.0 * h * h
     for s in prange(n_owned):
         if kind[s] != KIND_GHOST:
             continue
-        sw = 0.0
-        sp = 0.0
-        srx = 0.0
-        sry = 0.0
-        su = 0.0
-        sv = 0.0
-        srho = 0.0
-        pw = 0.0
-        pp = 0.0
-        prx = 0.0
-        pry = 0.0
-        for k in range(nstart[s], nstart[s + 1]):
-            f = nindex[k]
+        sw = sp = srx = sry = su = sv = srho = 0.0
+        pw = pp = prx = pry = 0.0
+        for kk in range(nstart[s], nstart[s + 1]):
+            f = nindex[kk]
             if kind[f] != KIND_FLUID:
                 continue
-            rx = x[s] - x[f]
-            ry = y[s] - y[f]
-            r2 = rx * rx + ry * ry
+            rx, ry, r2 = separation(x, y, s, f)
             if r2 >= s2:
                 continue
             wsf = w(np.sqrt(r2), h)
