@@ -16,7 +16,7 @@ import pytest
 
 from cases.analytic import mu_i_viscosity
 from cases.fem1d import mu_i_incline_transient
-from solver.config import ConfigError, Granular, Numerics, Phase, Physics
+from solver.config import ConfigError, Granular, Numerics, Phase, Physics, PorePressure
 from solver.effective_viscosity import (
     T_ETA,
     T_GRANULAR,
@@ -29,17 +29,15 @@ from solver.friction import apply_friction, friction_impulse
 from solver.geometry import Wall, build_ghosts, lattice_points, segment_table
 from solver.integrator import RK4Integrator
 from solver.neighbours import build_neighbour_list
-from solver.particles import KIND_FLUID, KIND_GHOST, make_particles
+from solver.particles import KIND_FLUID, KIND_GHOST, ParticleArrays, make_particles
 from solver.pore_pressure import (
-    OPTION_A,
-    OPTION_B,
-    OPTION_C,
     fill_pore_pressure,
     hydrostatic_pore_density,
     local_water_surface,
 )
 from solver.rheology import regularised_viscosity
 from solver.simulation import Scene, simulate
+from solver.state import StageConstants, Workspace
 from tests.conftest import lattice
 
 MU1 = math.tan(math.radians(20.9))
@@ -150,6 +148,24 @@ DX_PATCH = 0.01
 GRAINS = Granular(d_s_m=5e-4, rho_grain_kg_m3=2500.0, m_s=1e6, eta_max_pa_s=1e9)
 
 
+def _arrays(n: int, **given: np.ndarray) -> ParticleArrays:
+    """A kernel bundle of n particles: the ``given`` arrays, zeros (fluid, phase 0) elsewhere."""
+    dtypes = {"kind": np.int8, "wet": np.int8, "phase": np.int32, "body": np.int32}
+    dtypes["ids"] = np.int64
+    return ParticleArrays(
+        *(
+            np.ascontiguousarray(given[f]) if f in given else np.zeros(n, dtypes.get(f, float))
+            for f in ParticleArrays._fields
+        )
+    )
+
+
+def _constants(**values) -> StageConstants:
+    """Stage constants of a plain scene with ``values`` replaced."""
+    k = StageConstants.of(Physics(), Numerics(dx_m=DX_PATCH, c0_m_s=C0), 0.0, False, 0.0)
+    return k._replace(**values)
+
+
 def _viscosity_pass(velocity, phase: Phase, p: float, cs_l_squared: float = 0.0):
     """``update_viscosity`` on a 20x20 lattice patch (no ghosts) with u = velocity(x, y).
 
@@ -161,34 +177,19 @@ def _viscosity_pass(velocity, phase: Phase, p: float, cs_l_squared: float = 0.0)
     h = 2.0 * DX_PATCH
     u, v = velocity(x, y)
     nl = build_neighbour_list(x, y, (0.0, 0.2, 0.0, 0.2), 2.0 * h, 0.1)
-    out = {k: np.zeros(n) for k in ("eta", "gdot", "pe", "phi_p", "water")}
-    update_viscosity(
-        x,
-        y,
-        np.ascontiguousarray(u),
-        np.ascontiguousarray(v),
-        np.full(n, phase.rho0_kg_m3),
-        np.full(n, p),
-        np.zeros(n),
-        np.full(n, DX_PATCH**2),
-        np.full(n, KIND_FLUID, np.int8),
-        np.zeros(n, np.int32),
-        np.zeros(n, np.int8),
-        np.zeros(n),
-        np.zeros(n),
-        nl.start,
-        nl.index,
-        h,
-        phase_table([phase], -1),
-        -1,
-        cs_l_squared,
-        out["eta"],
-        out["gdot"],
-        out["pe"],
-        out["phi_p"],
-        out["water"],
+    pt = _arrays(
         n,
+        x=x,
+        y=y,
+        u=np.ascontiguousarray(u),
+        v=np.ascontiguousarray(v),
+        rho=np.full(n, phase.rho0_kg_m3),
+        vol=np.full(n, DX_PATCH**2),
     )
+    wk = Workspace.allocate(n)._replace(p=np.full(n, p))
+    k = _constants(h=h, water_phase=-1, cs_l_squared=cs_l_squared)
+    update_viscosity(pt, wk, nl.csr, k, phase_table([phase], -1), n)
+    out = {"eta": pt.eta, "gdot": pt.gdot, "pe": pt.pe, "phi_p": pt.phi_p}
     margin = 2.0 * h
     interior = (x > margin) & (x < 0.2 - margin) & (y > margin) & (y < 0.2 - margin)
     assert interior.sum() == 144
@@ -329,9 +330,10 @@ def test_apply_friction_near_a_floor_writes_the_force():
     fx, fy = np.full(5, np.nan), np.full(5, np.nan)
     u1, v1 = u.copy(), v.copy()
     dt, mu_w = 1e-4, 0.3
-    apply_friction(
-        x, y, u1, v1, mass, kind, phase, granular, seg, D_GHOST, DX_F, mu_w, 0.5, dt, fx, fy, 5
-    )
+    pt = _arrays(5, x=x, y=y, u=u1, v=v1, mass=mass, kind=kind, phase=phase)
+    wk = Workspace.allocate(5)._replace(friction_x=fx, friction_y=fy)
+    k = _constants(h=D_GHOST, dx=DX_F)
+    apply_friction(pt, wk, k, granular, seg, mu_w, 0.5, dt, 5)
     du, dv = friction_impulse(u[0], v[0], 0.0, 1.0, y[0], D_GHOST, DX_F, mu_w, 0.5)
     # factor 2 at delta_w = h/2: v reverses; mu_w |J_n|/m = 0.06 > 0.04: sticks
     assert (du, dv) == pytest.approx((-0.04, 0.2), rel=1e-13)
@@ -539,7 +541,7 @@ def test_local_water_surface():
     np.testing.assert_allclose(surface, [0.1, 0.05, -np.inf, 0.035], rtol=1e-15)  # y + dx/2
 
 
-@pytest.mark.parametrize("option", [OPTION_A, OPTION_B, OPTION_C], ids=["A", "B", "C"])
+@pytest.mark.parametrize("option", list(PorePressure), ids=["A", "B", "C"])
 def test_fill_pore_pressure_options(option):
     dx = 0.01
     # water (phase 0), two wet grains (phase 1), a dry grain, a wet grain in a bin without
@@ -556,31 +558,16 @@ def test_fill_pore_pressure_options(option):
     granular = np.array([False, True, False])
     surface = np.array([0.1, 0.05, -np.inf])
     p_pore = np.full(8, 123.0)
-    fill_pore_pressure(
-        option,
-        x,
-        y,
-        p,
-        rho_w,
-        rho0,
-        kind,
-        phase,
-        wet,
-        granular,
-        0,
-        RHO_W,
-        C0,
-        G,
-        surface,
-        0.0,
-        dx,
-        p_pore,
-        8,
+    pt = _arrays(8, x=x, y=y, rho_w=rho_w, rho0=rho0, kind=kind, phase=phase, wet=wet)
+    wk = Workspace.allocate(8)._replace(p=p, p_pore=p_pore)
+    k = _constants(
+        water_phase=0, rho_w0=RHO_W, c0=C0, g_abs=G, x_min=0.0, dx=dx, pore_option=int(option)
     )
+    fill_pore_pressure(pt, wk, k, granular, surface, 8)
     wet_grains = [1, 2, 4, 7]
-    if option == OPTION_A:
+    if option == PorePressure.A:
         expected = C0**2 * (rho_w[wet_grains] - RHO_W)
-    elif option == OPTION_B:
+    elif option == PorePressure.B:
         # hydrostatic below the local surface; none without water or above the surface
         expected = RHO_W * G * np.array([0.1 - 0.02, 0.05 - 0.03, 0.0, 0.0])
     else:
