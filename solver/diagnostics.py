@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .config import Numerics, Physics
+from .config import DiffusionForm, Numerics, Physics
 from .particles import KIND_FLUID, ParticleSet
 
 # RK4 is stable on the imaginary axis up to |lambda dt| = 2 sqrt(2); the linearised SPH acoustic
@@ -61,12 +61,12 @@ def likely_cause(physics: Physics, numerics: Numerics, quantity: str, n_penetrat
             f"limit {RK4_ACOUSTIC_CFL_LIMIT} for Wendland C2 at h = 2 dx, 1.25 is the paper's "
             "value)"
         )
-    if physics.density_diffusion == "molteni":
+    if physics.diffusion_code == DiffusionForm.MOLTENI:
         return (
             "density diffusion of the real density across a phase interface "
             "(density_diffusion = molteni diffuses the density jump itself)"
         )
-    if physics.density_diffusion == "none" or numerics.delta == 0.0:
+    if physics.diffusion_code == DiffusionForm.NONE or numerics.delta == 0.0:
         return "no density diffusion: acoustic pressure noise is not damped"
     return "unresolved growth; inspect the particle state near the reported position"
 

@@ -45,15 +45,9 @@ def _pair_sums(
     s2 = 4.0 * h * h
     corrected_diffusion = is_corrected(mode)
     corrected = corrected_pressure or corrected_divergence
-    fwi = field_w[i]
-    dsum_w = 0.0
-    ui = u[i]
-    vi = v[i]
-    pi = p[i]
-    etai = eta[i]
-    fi = field[i]
+    ui, vi, pi, etai, fi, fwi = u[i], v[i], p[i], eta[i], field[i], field_w[i]
     fx = fy = gpx = gpy = b11 = b12 = b22 = 0.0
-    sux = suy = svx = svy = div = dsum = 0.0
+    sux = suy = svx = svy = div = dsum = dsum_w = 0.0
     for kk in range(nl.start[i], nl.start[i + 1]):
         j = nl.index[kk]
         rx, ry, r2 = separation(x, y, i, j)
@@ -61,16 +55,10 @@ def _pair_sums(
             continue
         fv = dw_over_r(np.sqrt(r2), h) * vol[j]
         if kind[j] == KIND_FLUID:
-            ucx = u[j]
-            ucy = v[j]
-            uvj = u[j]
-            vvj = v[j]
+            ucx, ucy, uvj, vvj = u[j], v[j], u[j], v[j]
             etaij = harmonic_viscosity(etai, eta[j])
         else:
-            ucx = uw[j]
-            ucy = vw[j]
-            uvj = uvx[j]
-            vvj = uvy[j]
+            ucx, ucy, uvj, vvj = uw[j], vw[j], uvx[j], uvy[j]
             etaij = 2.0 * etai
         if corrected:
             b11, b12, b22 = add_moment(b11, b12, b22, rx, ry, fv)
@@ -97,25 +85,12 @@ def _pair_sums(
         fx += px + vx
         fy += py + vy
         if diffuse and includes(mode, kind[j], phase[i], phase[j]):
-            dsum += diffusion_pair(
-                field[j] - fi,
-                grad_x[i] + grad_x[j],
-                grad_y[i] + grad_y[j],
-                rx,
-                ry,
-                fv,
-                corrected_diffusion,
-            )
+            df, gsx, gsy = field[j] - fi, grad_x[i] + grad_x[j], grad_y[i] + grad_y[j]
+            dsum += diffusion_pair(df, gsx, gsy, rx, ry, fv, corrected_diffusion)
         if diffuse_w and pore_member[j]:
-            dsum_w += diffusion_pair(
-                field_w[j] - fwi,
-                pore_grad_x[i] + pore_grad_x[j],
-                pore_grad_y[i] + pore_grad_y[j],
-                rx,
-                ry,
-                fv,
-                True,
-            )
+            df, gsx = field_w[j] - fwi, pore_grad_x[i] + pore_grad_x[j]
+            gsy = pore_grad_y[i] + pore_grad_y[j]
+            dsum_w += diffusion_pair(df, gsx, gsy, rx, ry, fv, True)
     return fx, fy, gpx, gpy, b11, b12, b22, sux, suy, svx, svy, div, dsum, dsum_w
 
 

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from functools import cached_property
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 import pandas as pd
@@ -306,13 +306,20 @@ class ConstrainedSlide:
 _PUSH_OUT_PASSES = 4
 
 
+class Contacts(NamedTuple):
+    """Contact points k of a body: lever arm ``(rx, ry)`` from the centroid, wall normal
+    ``(nx, ny)`` and the velocity bias of the constraint ``n.(V + w x r) + bias >= 0``."""
+
+    rx: np.ndarray
+    ry: np.ndarray
+    nx: np.ndarray
+    ny: np.ndarray
+    bias: np.ndarray
+
+
 @njit(fastmath=True, cache=True)
 def _sequential_impulses(
-    rx: np.ndarray,
-    ry: np.ndarray,
-    nx: np.ndarray,
-    ny: np.ndarray,
-    bias: np.ndarray,
+    contacts: Contacts,
     inv_m: float,
     inv_i: float,
     mu: float,
@@ -329,6 +336,7 @@ def _sequential_impulses(
     changes a contact-point velocity by more than ``tol``. Returns the new (u, v, w) and the
     accumulated normal impulses.
     """
+    rx, ry, nx, ny, bias = contacts
     n = rx.shape[0]
     lam_n = np.zeros(n)
     lam_t = np.zeros(n)
@@ -459,12 +467,11 @@ class PlanarContact:
         vel: np.ndarray,
         spec: RigidBodySpec,
     ) -> tuple[np.ndarray, np.ndarray]:
+        contacts = Contacts(
+            r[:, 0].copy(), r[:, 1].copy(), normal[:, 0].copy(), normal[:, 1].copy(), bias.copy()
+        )
         u, v, w, lam = _sequential_impulses(
-            r[:, 0].copy(),
-            r[:, 1].copy(),
-            normal[:, 0].copy(),
-            normal[:, 1].copy(),
-            bias.copy(),
+            contacts,
             1.0 / spec.mass_kg,
             1.0 / spec.inertia_kg_m2,
             mu,

@@ -31,7 +31,8 @@ from .config import ConfigError
 from .geometry import GhostLayer, far_from
 from .kernels import dw_over_r, w_array
 from .momentum import pressure_pair, viscous_pair
-from .particles import KIND_FLUID, KIND_GHOST, ParticleSet, make_particles
+from .neighbours import Csr
+from .particles import KIND_FLUID, KIND_GHOST, ParticleArrays, ParticleSet, make_particles
 from .rigid import (
     ConstrainedSlide,
     RigidBodySpec,
@@ -44,19 +45,11 @@ from .rigid import (
 
 @njit(parallel=True, fastmath=True, cache=True)
 def ghost_reactions(
-    x: np.ndarray,
-    y: np.ndarray,
-    u: np.ndarray,
-    v: np.ndarray,
+    pt: ParticleArrays,
     p: np.ndarray,
-    vol: np.ndarray,
-    eta: np.ndarray,
-    kind: np.ndarray,
-    body: np.ndarray,
     uvx: np.ndarray,
     uvy: np.ndarray,
-    nstart: np.ndarray,
-    nindex: np.ndarray,
+    nl: Csr,
     h: float,
     eps2: float,
     fx: np.ndarray,
@@ -69,6 +62,8 @@ def ghost_reactions(
     ``V_f [-(p_f + p_s) grad_f W V_s + 2 eta_f (r.grad W)/(r^2 + eps2) (u_f - u_s^v) V_s]``
     with ``r = r_f - r_s`` and ``V_f = m_f / rho_f`` of the stage. Other particles get zero.
     """
+    x, y, u, v, vol, eta, kind, body = pt.x, pt.y, pt.u, pt.v, pt.vol, pt.eta, pt.kind, pt.body
+    nstart, nindex = nl.start, nl.index
     s2 = 4.0 * h * h
     for s in prange(n_owned):
         fx[s] = 0.0
@@ -240,26 +235,8 @@ class RigidCoupler:
         """Hydrodynamic force (n_bodies, 2) and torque about the current centroid (n_bodies,)
         from the state of the last evaluation; also kept in ``force`` and ``torque``."""
         pt = particles
-        ghost_reactions(
-            pt.x,
-            pt.y,
-            pt.u,
-            pt.v,
-            p,
-            pt.vol,
-            pt.eta,
-            pt.kind,
-            pt.body,
-            uvx,
-            uvy,
-            nstart,
-            nindex,
-            h,
-            eps2,
-            self.fx,
-            self.fy,
-            n_owned,
-        )
+        csr = Csr(nstart, nindex)
+        ghost_reactions(pt.arrays(), p, uvx, uvy, csr, h, eps2, self.fx, self.fy, n_owned)
         fluid = np.zeros(len(pt), bool)
         fluid[:n_owned] = pt.kind[:n_owned] == KIND_FLUID
         for b, spec in enumerate(self.bodies):

@@ -36,6 +36,7 @@ from .geometry import Wall, segment_table, signed_distance_many
 from .integrator import RK4Integrator, Workspace
 from .particles import KIND_FLUID, ParticleSet
 from .rigid import RigidBodySpec
+from .rigid_coupling import RigidCoupler
 from .shifting import ShiftingParameters
 
 # Steps between energy checks: an acoustic instability grows over hundreds of steps, and the
@@ -471,6 +472,204 @@ class _Progress:
         )
 
 
+def _start(
+    scene: Scene,
+    observers: Sequence[Observer],
+    checkpointing: Checkpointing | None,
+    resume_from: str | os.PathLike[str] | Checkpoint | None,
+) -> tuple[RunSummary, float, int, set[int], RK4Integrator, Checkpoint | None]:
+    """Summary, time, step, penetrated ids and integrator at the run's start (or resumed)."""
+    saved = (
+        resume_from
+        if isinstance(resume_from, Checkpoint) or resume_from is None
+        else read_checkpoint(resume_from, checkpointing.tag if checkpointing else None)
+    )
+    if saved is not None:
+        _check_fits(saved, scene, observers)
+        summary, t, step, penetrated, body_states, body_rates = _resume_state(saved, observers)
+        pt0 = _particles_at_rebin(saved)
+    else:
+        summary = RunSummary(
+            n_fluid_initial=scene.particles.n_fluid,
+            n_ghost=len(scene.particles) - scene.particles.n_fluid,
+        )
+        t, step = 0.0, 0
+        penetrated = set()
+        pt0 = scene.particles
+        body_states = body_rates = None
+    integ = RK4Integrator(
+        pt0,
+        scene.physics,
+        scene.numerics,
+        scene.bounds,
+        scene.periodic,
+        scene.phases,
+        scene.walls,
+        scene.shifting,
+        scene.bodies,
+        body_states,
+        body_rates,
+    )
+    if saved is not None:
+        _resume_integrator(saved, integ)
+        # whoever holds the scene sees the resumed particles, also if the run fails
+        scene.particles = integ.particles
+    return summary, t, step, penetrated, integ, saved
+
+
+class _Sampler:
+    """Hands views to the observers whose sample times fall on ``now`` (and to ``on_sample``)
+    and appends the conservation diagnostics to the history."""
+
+    def __init__(
+        self,
+        integ: RK4Integrator,
+        observers: Sequence[Observer],
+        summary: RunSummary,
+        on_sample: Callable[[ParticleView], None] | None,
+    ) -> None:
+        self.integ, self.observers, self.summary, self.on_sample = (
+            integ,
+            observers,
+            summary,
+            on_sample,
+        )
+        self.cursor = {id(o): 0 for o in observers}
+
+    def __call__(self, now: float, step: int) -> None:
+        integ, phy, num = self.integ, self.integ.physics, self.integ.numerics
+        view = ParticleView.of(integ.particles, now, step, num)
+        self.summary.history.append(
+            {"t": now, **conservation(integ.particles, phy.gravity_m_s2, num.c0_m_s, num.eos_gamma)}
+        )
+        for o in self.observers:
+            k = self.cursor[id(o)]
+            ot = np.asarray(o.times, dtype=float)
+            while k < len(ot) and ot[k] <= now + 1e-9:
+                if abs(ot[k] - now) <= 1e-9:
+                    o(view)
+                k += 1
+            self.cursor[id(o)] = k
+        if self.on_sample is not None:
+            self.on_sample(view)
+
+
+def _record_bodies(
+    summary: RunSummary, coupler: RigidCoupler, t_start: float, t: float, dt: float
+) -> None:
+    """The bodies' rows of the step and the stops within it."""
+    summary.bodies.extend({"t": t_start, **row} for row in coupler.record)
+    for name, frac in coupler.stop_fraction.items():
+        summary.body_stop_t[name] = t_start + frac * dt
+        summary.events.append(
+            Event(t, "body_stopped", f"body {name!r} stopped at t = {t_start + frac * dt:.5f} s")
+        )
+
+
+def _deactivate_outside(scene: Scene, pt: ParticleSet, summary: RunSummary, t: float) -> bool:
+    """Drop the fluid particles that left the bounds (SPEC §2.6); True if any did."""
+    fluid = pt.kind == KIND_FLUID
+    xmin, xmax, ymin, ymax = scene.bounds
+    # periodic sides wrap at the next rebinning instead of deactivating
+    outside = np.zeros_like(fluid)
+    if not scene.periodic[0]:
+        outside |= (pt.x < xmin) | (pt.x > xmax)
+    if not scene.periodic[1]:
+        outside |= (pt.y < ymin) | (pt.y > ymax)
+    outside &= fluid
+    if not outside.any():
+        return False
+    n_out = int(outside.sum())
+    summary.n_deactivated += n_out
+    message = (
+        f"{n_out} particle(s) left the domain at t = {t:.4f} s and were "
+        f"deactivated (first id {int(pt.ids[outside][0])}); "
+        f"{summary.n_deactivated} so far"
+    )
+    summary.events.append(Event(t, "deactivated", message))
+    pt.take(np.flatnonzero(~outside))
+    return True
+
+
+def _check_walls(
+    scene: Scene,
+    pt: ParticleSet,
+    seg: np.ndarray,
+    penetrated: set[int],
+    summary: RunSummary,
+    t: float,
+    step: int,
+    progress: bool,
+) -> None:
+    """Record fluid particles that passed through a wall (and stop if the numerics say so)."""
+    num, phy = scene.numerics, scene.physics
+    f_idx = np.flatnonzero(pt.kind == KIND_FLUID)
+    sd = signed_distance_many(pt.x[f_idx], pt.y[f_idx], seg)
+    if len(sd):
+        summary.min_wall_distance = min(summary.min_wall_distance, float(sd.min()))
+    inside = f_idx[sd < -num.wall_penetration_depth_dx * num.dx_m]
+    new = [int(i) for i in inside if int(pt.ids[i]) not in penetrated]
+    if not new:
+        return
+    penetrated.update(int(pt.ids[i]) for i in new)
+    summary.n_penetrated = len(penetrated)
+    i0 = new[0]
+    msg = (
+        f"{len(new)} particle(s) passed through a wall at t = {t:.4f} s "
+        f"(first id {int(pt.ids[i0])} at x = {pt.x[i0]:.4f}, "
+        f"y = {pt.y[i0]:.4f} m); {len(penetrated)} so far"
+    )
+    summary.events.append(Event(t, "wall_penetration", msg))
+    if num.on_wall_penetration == "stop":
+        what = "wall penetration (signed distance, m)"
+        raise fail(pt, i0, what, float(sd.min()), t, step, phy, num, len(penetrated))
+    if progress:
+        print(f"[{scene.name}] WARNING: {msg}", file=sys.stderr, flush=True)
+
+
+def _monitor(
+    integ: RK4Integrator, saved: Checkpoint | None, times: np.ndarray, t: float
+) -> tuple[CoupledEnergyMonitor, int, bool]:
+    """Energy monitor (from the run's start), index of the next sample time and whether
+    ``t`` itself is still to be sampled."""
+    coupler, phy, num = integ.coupler, integ.physics, integ.numerics
+    monitor = CoupledEnergyMonitor(integ.particles, phy, num, coupler.energy() if coupler else 0.0)
+    if saved is not None:
+        # the energy reference is the run's start, not the checkpoint's state
+        mon = saved.meta["monitor"]
+        monitor.e0, monitor.scale = mon["e0"], mon["scale"]
+        monitor.body_energy = mon["body_energy"]
+        # a checkpoint follows the samples of its step: every time up to t is done
+        return monitor, int(np.searchsorted(times, t + 1e-12)), False
+    k_next = int(np.searchsorted(times, t - 1e-12))
+    return monitor, k_next, k_next < len(times) and abs(times[k_next] - t) <= 1e-12
+
+
+def _after_step(
+    scene: Scene,
+    integ: RK4Integrator,
+    monitor: CoupledEnergyMonitor,
+    seg: np.ndarray,
+    penetrated: set[int],
+    summary: RunSummary,
+    t: float,
+    step: int,
+    progress: bool,
+) -> None:
+    """The checks after a step (SPEC §4.4), deactivation, wall passage and rebinning."""
+    pt, phy, num = integ.particles, scene.physics, scene.numerics
+    summary.particle_steps += pt.n_fluid
+    check_state(pt, t, step, phy, num, len(penetrated))
+    if step % ENERGY_CHECK_EVERY == 0:
+        monitor.check(pt, t, step, len(penetrated))
+    rebin = integ.neighbours.is_stale(pt.x, pt.y)
+    rebin = _deactivate_outside(scene, pt, summary, t) or rebin
+    if len(seg):
+        _check_walls(scene, pt, seg, penetrated, summary, t, step, progress)
+    if rebin:
+        integ.rebin()
+
+
 def simulate(
     scene: Scene,
     t_end: float,
@@ -495,84 +694,24 @@ def simulate(
     observers = list(observers)
     if checkpointing is not None or resume_from is not None:
         _require_state(observers)
-    saved = (
-        resume_from
-        if isinstance(resume_from, Checkpoint) or resume_from is None
-        else read_checkpoint(resume_from, checkpointing.tag if checkpointing else None)
+    summary, t, step, penetrated, integ, saved = _start(
+        scene, observers, checkpointing, resume_from
     )
-    if saved is not None:
-        _check_fits(saved, scene, observers)
-        summary, t, step, penetrated, body_states, body_rates = _resume_state(saved, observers)
-        pt0 = _particles_at_rebin(saved)
-    else:
-        summary = RunSummary(
-            n_fluid_initial=scene.particles.n_fluid,
-            n_ghost=len(scene.particles) - scene.particles.n_fluid,
-        )
-        t, step = 0.0, 0
-        penetrated = set()
-        pt0 = scene.particles
-        body_states = body_rates = None
-    num, phy = scene.numerics, scene.physics
-    integ = RK4Integrator(
-        pt0,
-        phy,
-        num,
-        scene.bounds,
-        scene.periodic,
-        scene.phases,
-        scene.walls,
-        scene.shifting,
-        scene.bodies,
-        body_states,
-        body_rates,
-    )
-    if saved is not None:
-        _resume_integrator(saved, integ)
-        # whoever holds the scene sees the resumed particles, also if the run fails
-        scene.particles = integ.particles
-    coupler = integ.coupler
+    num, phy, coupler = scene.numerics, scene.physics, integ.coupler
     seg = segment_table(scene.walls)
     times = _sample_times(observers, t_end)
-    cursor = {id(o): 0 for o in observers}
+    sample = _Sampler(integ, observers, summary, on_sample)
     prog = _Progress(scene.name, t_end, progress)
     wall0 = time.perf_counter() - summary.wall_s
     last_ckpt = time.perf_counter()
+    ckpt_every = checkpointing.every_s if checkpointing is not None else float("inf")
     dt, limiter = 0.0, "-"
-
-    def sample(now: float) -> None:
-        view = ParticleView.of(integ.particles, now, step, num)
-        summary.history.append(
-            {"t": now, **conservation(integ.particles, phy.gravity_m_s2, num.c0_m_s, num.eos_gamma)}
-        )
-        for o in observers:
-            k = cursor[id(o)]
-            ot = np.asarray(o.times, dtype=float)
-            while k < len(ot) and ot[k] <= now + 1e-9:
-                if abs(ot[k] - now) <= 1e-9:
-                    o(view)
-                k += 1
-            cursor[id(o)] = k
-        if on_sample is not None:
-            on_sample(view)
-
     try:
         check_state(integ.particles, t, step, phy, num)
-        monitor = CoupledEnergyMonitor(
-            integ.particles, phy, num, coupler.energy() if coupler else 0.0
-        )
-        if saved is not None:
-            # the energy reference is the run's start, not the checkpoint's state
-            mon = saved.meta["monitor"]
-            monitor.e0, monitor.scale = mon["e0"], mon["scale"]
-            monitor.body_energy = mon["body_energy"]
-            # a checkpoint follows the samples of its step: every time up to t is done
-            k_next = int(np.searchsorted(times, t + 1e-12))
-        else:
-            k_next = int(np.searchsorted(times, t - 1e-12))
-            if k_next < len(times) and abs(times[k_next] - t) <= 1e-12:
-                sample(t)
-                k_next += 1
+        monitor, k_next, sample_now = _monitor(integ, saved, times, t)
+        if sample_now:
+            sample(t, step)
+            k_next += 1
         while k_next < len(times):
             target = times[k_next]
             t_start = t
@@ -583,112 +722,39 @@ def simulate(
                 t = target
             summary.limiters[limiter] += 1
             if coupler is not None:
-                summary.bodies.extend({"t": t_start, **row} for row in coupler.record)
-                for name, frac in coupler.stop_fraction.items():
-                    summary.body_stop_t[name] = t_start + frac * dt
-                    summary.events.append(
-                        Event(
-                            t,
-                            "body_stopped",
-                            f"body {name!r} stopped at t = {t_start + frac * dt:.5f} s",
-                        )
-                    )
+                _record_bodies(summary, coupler, t_start, t, dt)
                 monitor.body_energy = coupler.energy()
-            pt = integ.particles
-            summary.particle_steps += pt.n_fluid
-            check_state(pt, t, step, phy, num, len(penetrated))
-            if step % ENERGY_CHECK_EVERY == 0:
-                monitor.check(pt, t, step, len(penetrated))
-            rebin = integ.neighbours.is_stale(pt.x, pt.y)
-            fluid = pt.kind == KIND_FLUID
-            xmin, xmax, ymin, ymax = scene.bounds
-            # periodic sides wrap at the next rebinning instead of deactivating
-            outside = np.zeros_like(fluid)
-            if not scene.periodic[0]:
-                outside |= (pt.x < xmin) | (pt.x > xmax)
-            if not scene.periodic[1]:
-                outside |= (pt.y < ymin) | (pt.y > ymax)
-            outside &= fluid
-            if outside.any():
-                n_out = int(outside.sum())
-                summary.n_deactivated += n_out
-                summary.events.append(
-                    Event(
-                        t,
-                        "deactivated",
-                        (
-                            f"{n_out} particle(s) left the domain at t = {t:.4f} s and were "
-                            f"deactivated (first id {int(pt.ids[outside][0])}); "
-                            f"{summary.n_deactivated} so far"
-                        ),
-                    )
-                )
-                pt.take(np.flatnonzero(~outside))
-                rebin = True
-            if len(seg):
-                f_idx = np.flatnonzero(pt.kind == KIND_FLUID)
-                sd = signed_distance_many(pt.x[f_idx], pt.y[f_idx], seg)
-                if len(sd):
-                    summary.min_wall_distance = min(summary.min_wall_distance, float(sd.min()))
-                inside = f_idx[sd < -num.wall_penetration_depth_dx * num.dx_m]
-                new = [int(i) for i in inside if int(pt.ids[i]) not in penetrated]
-                if new:
-                    penetrated.update(int(pt.ids[i]) for i in new)
-                    summary.n_penetrated = len(penetrated)
-                    i0 = new[0]
-                    msg = (
-                        f"{len(new)} particle(s) passed through a wall at t = {t:.4f} s "
-                        f"(first id {int(pt.ids[i0])} at x = {pt.x[i0]:.4f}, "
-                        f"y = {pt.y[i0]:.4f} m); {len(penetrated)} so far"
-                    )
-                    summary.events.append(Event(t, "wall_penetration", msg))
-                    if num.on_wall_penetration == "stop":
-                        raise fail(
-                            pt,
-                            i0,
-                            "wall penetration (signed distance, m)",
-                            float(sd.min()),
-                            t,
-                            step,
-                            phy,
-                            num,
-                            len(penetrated),
-                        )
-                    if progress:
-                        print(f"[{scene.name}] WARNING: {msg}", file=sys.stderr, flush=True)
-            if rebin:
-                integ.rebin()
+            _after_step(scene, integ, monitor, seg, penetrated, summary, t, step, progress)
             if t == target:
-                sample(t)
+                sample(t, step)
                 k_next += 1
-            prog(t, step, dt, limiter, pt.n_fluid)
-            if (
-                checkpointing is not None
-                and time.perf_counter() - last_ckpt > checkpointing.every_s
-            ):
+            prog(t, step, dt, limiter, integ.particles.n_fluid)
+            if time.perf_counter() - last_ckpt > ckpt_every:
                 summary.t, summary.n_steps = t, step
                 summary.wall_s = time.perf_counter() - wall0
-                _write_checkpoint(
-                    checkpointing.path,
-                    *_checkpoint_payload(
-                        integ, summary, monitor, observers, t, step, penetrated, checkpointing.tag
-                    ),
-                )
+                state = (integ, summary, monitor, observers, t, step, penetrated)
+                payload = _checkpoint_payload(*state, checkpointing.tag)
+                _write_checkpoint(checkpointing.path, *payload)
                 last_ckpt = time.perf_counter()
     except SimulationError as err:
         summary.status = "unstable"
         summary.failure = err.info
-        summary.t, summary.n_steps = t, step
-        summary.wall_s = time.perf_counter() - wall0
-        err.summary = summary
-        scene.particles = integ.particles
+        err.summary = _finish(scene, integ, summary, t, step, wall0)
         raise
     prog(t, step, dt, limiter, integ.particles.n_fluid, force=True)
     if coupler is not None:
         summary.bodies.extend({"t": t, **row} for row in coupler.rows(loads=False))
+    _finish(scene, integ, summary, t, step, wall0)
+    if summary.n_penetrated or summary.n_deactivated:
+        summary.status = "warning"
+    return summary
+
+
+def _finish(
+    scene: Scene, integ: RK4Integrator, summary: RunSummary, t: float, step: int, wall0: float
+) -> RunSummary:
+    """Hand the particles back to the scene and close the summary's time, steps and cost."""
     scene.particles = integ.particles
     summary.t, summary.n_steps = t, step
     summary.wall_s = time.perf_counter() - wall0
-    if summary.n_penetrated or summary.n_deactivated:
-        summary.status = "warning"
     return summary
