@@ -6,9 +6,10 @@ option codes of :mod:`solver.config` as plain ints. Both are ``NamedTuple`` bund
 kernels take as one argument each (also with ``cache=True``).
 
 A kernel takes the arrays it writes out of a bundle one per line (``ax = wk.ax``) before its
-``prange`` loop: with numba 0.68, arrays unpacked from a bundle in one tuple assignment
-(``ax, ay = wk.ax, wk.ay``) and written inside a ``prange`` loop lost the writes (and so does
-``wk.ax[i] = ...`` in the loop). Arrays a kernel only reads may be unpacked together.
+``prange`` loop: with numba 0.68, writes inside a ``prange`` loop to arrays unpacked from a
+bundle in one tuple assignment (``ax, ay = wk.ax, wk.ay``; seen in ``fluid_rates``) were lost,
+and so were writes through the bundle (``wk.ax[i] = ...``) in a minimal kernel. Arrays a kernel
+only reads may be unpacked together.
 """
 
 from __future__ import annotations
