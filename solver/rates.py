@@ -3,6 +3,28 @@
 The pair terms live in :mod:`solver.continuity`, :mod:`solver.momentum` and
 :mod:`solver.density_diffusion`; fusing them keeps one neighbour traversal per RK stage (plus
 the ghost pass and, at stage 1, the gradient pass of the corrected diffusion forms).
+
+:func:`fluid_rates` gives the accelerations (Eq. 17), density rates (Eq. 6) and pore-water
+density rates (SPEC §1.9b option A). With ``refresh_diffusion`` the diffusion term D_i (Eq. 6)
+of the diffused ``wk.field`` is evaluated in the same pass and stored in ``wk.diffusion``, which
+later stages reuse (frozen D). Ghost neighbours show ``(uw, vw)`` to continuity, ``(uvx, uvy)``
+to viscosity and take the viscosity of i. With ``k.pore_a`` a wet grain's pore water shares the
+mixture's volumetric strain, ``drho_w/dt = -rho_w div + D^w``, where D^w is the frozen
+incremental diffusion of ``wk.field_w`` (delta-rho_w) over the ``pore_member`` particles
+(water, wet grains, ghosts). Without ``k.explicit_viscosity`` the viscous term is left out (it
+is then integrated separately, see :mod:`solver.super_time_stepping`); ``k.eps2`` regularises
+its denominator (Eq. 17).
+
+Kernel-gradient correction (L_i built in the same pass): with ``k.corrected_pressure`` the
+pressure term is the difference form ``-L_i sum_j (p_j - p_i) grad_i W_ij V_j / rho_i`` instead
+of the symmetric form of Eq. 17 (exact for a linear pressure, not momentum conserving); with
+``k.corrected_divergence`` the velocity divergence of Eq. 6 is ``tr(L_i sum_j (u_j - u_i)
+grad_i W_ij V_j)``, exact for a linear velocity on any arrangement, so a strained lattice no
+longer reads a uniform strain as a compression.
+
+The neighbour loop is written out in :func:`fluid_rates` itself: moved into an inlined helper
+it gave the same bits but ran 5-10 % slower, and the ghost/fluid choice of the neighbour's
+velocities moved into a helper changed the last bits of the results.
 """
 
 from __future__ import annotations
@@ -22,76 +44,20 @@ from .state import StageConstants, Workspace
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def _pair_sums(
+def _diffusion_term(
+    field: np.ndarray,
+    grad_x: np.ndarray,
+    grad_y: np.ndarray,
     i: int,
-    pt: ParticleArrays,
-    wk: Workspace,
-    nl: Csr,
-    k: StageConstants,
-    pore_member: np.ndarray,
-    diffuse: bool,
-    diffuse_w: bool,
-) -> tuple:
-    """The neighbour sums of i: forces (fx, fy), the corrected-pressure sum (gpx, gpy),
-    B_i (b11, b12, b22), the velocity-gradient sums (sux, suy, svx, svy), the plain divergence
-    and the diffusion sums of the density and of the pore water (Eqs. 6, 11, 17)."""
-    # read-only here, so unpacked together (written arrays: one per line, see solver.state)
-    x, y, u, v, vol, eta = pt.x, pt.y, pt.u, pt.v, pt.vol, pt.eta
-    kind, phase, uw, vw, uvx, uvy = pt.kind, pt.phase, pt.uw, pt.vw, wk.uvx, wk.uvy
-    p, field, grad_x, grad_y, field_w = wk.p, wk.field, wk.grad_x, wk.grad_y, wk.field_w
-    pore_grad_x, pore_grad_y = wk.pore_grad_x, wk.pore_grad_y
-    h, mode, eps2, viscous = k.h, k.diffusion, k.eps2, k.explicit_viscosity
-    corrected_pressure, corrected_divergence = k.corrected_pressure, k.corrected_divergence
-    s2 = 4.0 * h * h
-    corrected_diffusion = is_corrected(mode)
-    corrected = corrected_pressure or corrected_divergence
-    ui, vi, pi, etai, fi, fwi = u[i], v[i], p[i], eta[i], field[i], field_w[i]
-    fx = fy = gpx = gpy = b11 = b12 = b22 = 0.0
-    sux = suy = svx = svy = div = dsum = dsum_w = 0.0
-    for kk in range(nl.start[i], nl.start[i + 1]):
-        j = nl.index[kk]
-        rx, ry, r2 = separation(x, y, i, j)
-        if r2 >= s2:
-            continue
-        fv = dw_over_r(np.sqrt(r2), h) * vol[j]
-        if kind[j] == KIND_FLUID:
-            ucx, ucy, uvj, vvj = u[j], v[j], u[j], v[j]
-            etaij = harmonic_viscosity(etai, eta[j])
-        else:
-            ucx, ucy, uvj, vvj = uw[j], vw[j], uvx[j], uvy[j]
-            etaij = 2.0 * etai
-        if corrected:
-            b11, b12, b22 = add_moment(b11, b12, b22, rx, ry, fv)
-        if corrected_divergence:
-            du = (ucx - ui) * fv
-            dv = (ucy - vi) * fv
-            sux += du * rx
-            suy += du * ry
-            svx += dv * rx
-            svy += dv * ry
-        else:
-            div += divergence_pair(ucx - ui, ucy - vi, fv, rx, ry)
-        if corrected_pressure:
-            dp = (p[j] - pi) * fv
-            gpx += dp * rx
-            gpy += dp * ry
-            px, py = 0.0, 0.0
-        else:
-            px, py = pressure_pair(pi, p[j], fv, rx, ry)
-        if viscous:
-            vx, vy = viscous_pair(etaij, fv, r2, eps2, ui - uvj, vi - vvj)
-        else:
-            vx, vy = 0.0, 0.0
-        fx += px + vx
-        fy += py + vy
-        if diffuse and includes(mode, kind[j], phase[i], phase[j]):
-            df, gsx, gsy = field[j] - fi, grad_x[i] + grad_x[j], grad_y[i] + grad_y[j]
-            dsum += diffusion_pair(df, gsx, gsy, rx, ry, fv, corrected_diffusion)
-        if diffuse_w and pore_member[j]:
-            df, gsx = field_w[j] - fwi, pore_grad_x[i] + pore_grad_x[j]
-            gsy = pore_grad_y[i] + pore_grad_y[j]
-            dsum_w += diffusion_pair(df, gsx, gsy, rx, ry, fv, True)
-    return fx, fy, gpx, gpy, b11, b12, b22, sux, suy, svx, svy, div, dsum, dsum_w
+    j: int,
+    rx: float,
+    ry: float,
+    fv: float,
+    corrected: bool,
+) -> float:
+    """The pair (i, j) of a diffusion sum (Eq. 11) of ``field`` with gradients ``grad``."""
+    gsx, gsy = grad_x[i] + grad_x[j], grad_y[i] + grad_y[j]
+    return diffusion_pair(field[j] - field[i], gsx, gsy, rx, ry, fv, corrected)
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -102,61 +68,68 @@ def fluid_rates(
     k: StageConstants,
     pore_member: np.ndarray,
     refresh_diffusion: bool,
-    n_owned: int,
 ) -> None:
-    """Accelerations (Eq. 17), density rates (Eq. 6) and pore-water density rates (§1.9b A).
-
-    With ``refresh_diffusion`` the diffusion term D_i (Eq. 6) of the diffused ``wk.field`` is
-    evaluated in the same pass and stored in ``wk.diffusion``, which later stages reuse (frozen
-    D). Ghost neighbours show ``(uw, vw)`` to continuity, ``(uvx, uvy)`` to viscosity and take
-    the viscosity of i. With ``k.pore_a`` a wet grain's pore water shares the mixture's
-    volumetric strain, ``drho_w/dt = -rho_w div + D^w``, where D^w is the frozen incremental
-    diffusion of ``field_w`` (delta-rho_w) over the ``pore_member`` particles (water, wet
-    grains, ghosts). Without ``k.explicit_viscosity`` the viscous term is left out (it is then
-    integrated separately, see :mod:`solver.super_time_stepping`); ``k.eps2`` regularises its
-    denominator (Eq. 17).
-
-    Kernel-gradient correction (L_i built in the same pass): with ``k.corrected_pressure`` the
-    pressure term is the difference form ``-L_i sum_j (p_j - p_i) grad_i W_ij V_j / rho_i``
-    instead of the symmetric form of Eq. 17 (exact for a linear pressure, not momentum
-    conserving); with ``k.corrected_divergence`` the velocity divergence of Eq. 6 is
-    ``tr(L_i sum_j (u_j - u_i) grad_i W_ij V_j)``, exact for a linear velocity on any
-    arrangement, so a strained lattice no longer reads a uniform strain as a compression.
-    """
-    kind = pt.kind
-    wet = pt.wet
-    rho = pt.rho
-    rho_w = pt.rho_w
-    diffusion = wk.diffusion
+    """Rates ``wk.ax, ay, drho, drho_w`` (Eqs. 6, 17, §1.9b) and frozen D (module docstring)."""
+    x, y, u, v, vol, eta, kind, phase = pt.x, pt.y, pt.u, pt.v, pt.vol, pt.eta, pt.kind, pt.phase
+    uw, vw, wet, rho, rho_w, uvx, uvy = pt.uw, pt.vw, pt.wet, pt.rho, pt.rho_w, wk.uvx, wk.uvy
+    p, field, grad_x, grad_y, field_w = wk.p, wk.field, wk.grad_x, wk.grad_y, wk.field_w
+    pore_grad_x, pore_grad_y, nstart, nindex = wk.pore_grad_x, wk.pore_grad_y, nl.start, nl.index
+    diffusion = wk.diffusion  # written arrays one per line (see solver.state)
     diffusion_w = wk.diffusion_w
     ax = wk.ax
     ay = wk.ay
     drho = wk.drho
     drho_w = wk.drho_w
-    gx, gy, delta, pore = k.gx, k.gy, k.delta, k.pore_a
+    h, gx, gy, delta, mode, eps2 = k.h, k.gx, k.gy, k.delta, k.diffusion, k.eps2
     corrected_pressure, corrected_divergence = k.corrected_pressure, k.corrected_divergence
-    diffuse = refresh_diffusion and k.diffusion != DiffusionForm.NONE and delta > 0.0
-    corrected = corrected_pressure or corrected_divergence
-    dcoef = delta * k.h * k.c0
-    for i in prange(n_owned):
+    diffuse = refresh_diffusion and mode != DiffusionForm.NONE and delta > 0.0
+    s2, dcoef = 4.0 * h * h, delta * h * k.c0
+    for i in prange(nstart.shape[0] - 1):  # the owned particles
         if kind[i] != KIND_FLUID:
             continue
-        pore_i = pore and wet[i] != 0
+        pore_i = k.pore_a and wet[i] != 0
         diffuse_w = pore_i and refresh_diffusion and delta > 0.0
-        fx, fy, gpx, gpy, b11, b12, b22, sux, suy, svx, svy, div, dsum, dsum_w = _pair_sums(
-            i, pt, wk, nl, k, pore_member, diffuse, diffuse_w
-        )
-        if pore_i:
-            if refresh_diffusion:
-                diffusion_w[i] = dcoef * dsum_w
-            drho_w[i] = -rho_w[i] * div + diffusion_w[i]
-        else:
-            drho_w[i] = 0.0
-        if diffuse:
-            diffusion[i] = dcoef * dsum
-        elif refresh_diffusion:
-            diffusion[i] = 0.0
-        if corrected:
+        ui, vi, pi, etai = u[i], v[i], p[i], eta[i]
+        fx = fy = gpx = gpy = b11 = b12 = b22 = sux = suy = svx = svy = div = dsum = dsum_w = 0.0
+        for kk in range(nstart[i], nstart[i + 1]):
+            j = nindex[kk]
+            rx, ry, r2 = separation(x, y, i, j)
+            if r2 >= s2:
+                continue
+            fv = dw_over_r(np.sqrt(r2), h) * vol[j]
+            if kind[j] == KIND_FLUID:
+                ucx, ucy, uvj, vvj = u[j], v[j], u[j], v[j]
+                etaij = harmonic_viscosity(etai, eta[j])
+            else:
+                ucx, ucy, uvj, vvj = uw[j], vw[j], uvx[j], uvy[j]
+                etaij = 2.0 * etai
+            if corrected_pressure or corrected_divergence:
+                b11, b12, b22 = add_moment(b11, b12, b22, rx, ry, fv)
+            if corrected_divergence:
+                du, dv = (ucx - ui) * fv, (ucy - vi) * fv
+                sux, suy, svx, svy = sux + du * rx, suy + du * ry, svx + dv * rx, svy + dv * ry
+            else:
+                div += divergence_pair(ucx - ui, ucy - vi, fv, rx, ry)
+            px, py = 0.0, 0.0
+            if corrected_pressure:
+                dp = (p[j] - pi) * fv
+                gpx, gpy = gpx + dp * rx, gpy + dp * ry
+            else:
+                px, py = pressure_pair(pi, p[j], fv, rx, ry)
+            vx, vy = 0.0, 0.0
+            if k.explicit_viscosity:
+                vx, vy = viscous_pair(etaij, fv, r2, eps2, ui - uvj, vi - vvj)
+            fx, fy = fx + (px + vx), fy + (py + vy)
+            if diffuse and includes(mode, kind[j], phase[i], phase[j]):
+                dsum += _diffusion_term(field, grad_x, grad_y, i, j, rx, ry, fv, is_corrected(mode))
+            if diffuse_w and pore_member[j]:
+                dsum_w += _diffusion_term(field_w, pore_grad_x, pore_grad_y, i, j, rx, ry, fv, True)
+        if pore_i and refresh_diffusion:
+            diffusion_w[i] = dcoef * dsum_w
+        drho_w[i] = -rho_w[i] * div + diffusion_w[i] if pore_i else 0.0
+        if refresh_diffusion:
+            diffusion[i] = dcoef * dsum if diffuse else 0.0
+        if corrected_pressure or corrected_divergence:
             l11, l12, l22 = guarded_inverse(b11, b12, b22)
             if corrected_pressure:
                 fx -= l11 * gpx + l12 * gpy

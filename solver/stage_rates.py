@@ -106,15 +106,8 @@ def evaluate_rates(it: RK4Integrator, first_stage: bool) -> None:
     """Rates of the prepared state; at the first stage also the frozen diffusion D."""
     if first_stage:
         _frozen_diffusion_inputs(it)
-    fluid_rates(
-        it.full.arrays(),
-        it.work,
-        it.neighbours.csr,
-        it.constants,
-        it.pore_member,
-        first_stage,
-        it.n_owned,
-    )
+    pt, nl = it.full.arrays(), it.neighbours.csr
+    fluid_rates(pt, it.work, nl, it.constants, it.pore_member, first_stage)
 
 
 def viscous_substep(it: RK4Integrator, tau: float) -> int:
