@@ -614,7 +614,11 @@ MALFORMED_RIGID = {
     "variant-unknown-motion": (
         'motion_block = "planar"',
         'motion_block = "planer"',
-        ["variants.planar", "motion_block (phases.block.motion)", "['slide', 'planar', 'prescribed']"],
+        [
+            "variants.planar",
+            "motion_block (phases.block.motion)",
+            "['slide', 'planar', 'prescribed']",
+        ],
     ),
 }
 
