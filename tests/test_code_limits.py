@@ -44,12 +44,7 @@ def test_counts_every_kind_of_parameter() -> None:
     assert n_parameters(fn) == 5
 
 
-def test_solver_functions_within_limits() -> None:
-    found = violations("solver")
-    assert not found, "functions over the limits:\n" + "\n".join(found)
-
-
-@pytest.mark.xfail(strict=False, reason="cases/ is being restructured (issue 15)")
-def test_cases_functions_within_limits() -> None:
-    found = violations("cases")
+@pytest.mark.parametrize("folder", ["solver", "cases", "cli"])
+def test_functions_within_limits(folder: str) -> None:
+    found = violations(folder)
     assert not found, "functions over the limits:\n" + "\n".join(found)
