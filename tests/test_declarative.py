@@ -844,7 +844,7 @@ def test_the_contiguous_front_leaves_out_a_detached_particle():
     assert contiguous_front(x, +1, gap=0.5) == 0.2
 
 
-BLOCK_TANK_FILE = DATA / "tank_with_block.toml"
+BLOCK_TANK_FILE = CATALOGUE / "hydrostatic_block_tank" / "case.toml"
 
 
 def test_water_around_a_body_starts_in_its_exact_hydrostatic_state_and_stays(tmp_path):
