@@ -30,6 +30,9 @@ def test_wheel_holds_reference_data_self_references_recorded_runs_and_commit(tmp
         "reports/recorded/grilli-submerged/paper/viscous_integrator=rkl2/profiles.csv",
         "reports/recorded/grilli-submerged/trade-standard/default/trade.json",
         "cases/catalogue/rigid_block_incline/rigid_block_incline_exact.csv",
+        # a case folder that is not a Python package (a TOML case and its data only)
+        "cases/catalogue/prescribed_block_incline/case.toml",
+        "cases/catalogue/prescribed_block_incline/block_path.csv",
         "cases/BUILD_COMMIT",
         "cli/__main__.py",
     }
