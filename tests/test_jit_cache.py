@@ -30,3 +30,18 @@ def test_a_cold_run_says_it_is_compiling(tmp_path, monkeypatch, capsys):
     monkeypatch.setattr(jit_cache, "is_warm", lambda root=None: True)
     run_case(case, params, tmp_path / "warm", tier="smoke", progress=True)
     assert COMPILING_NOTE not in capsys.readouterr().err
+
+
+def test_the_eta_leaves_out_the_compile_time(monkeypatch, capsys):
+    # 90 s of compiling before step 1 ends at t = 0.01 s, then 1 s of wall for the next 0.01 s:
+    # at t = 0.02 s of 1 s the ETA is 0.98 / 0.01 x 1 s = 98 s, not the 4459 s that counting the
+    # compile (91 s for 0.02 s) would give
+    from solver import simulation
+
+    clock = iter([0.0, 90.0, 91.0])
+    monkeypatch.setattr(simulation.time, "perf_counter", lambda: next(clock))
+    progress = simulation._Progress("case", 1.0, True, every_s=0.5)
+    progress(0.01, 1, 1e-3, "acoustic", 100)
+    progress(0.02, 2, 1e-3, "acoustic", 100, force=True)
+    line = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "ETA 98 s" in line
