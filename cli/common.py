@@ -60,6 +60,7 @@ EXAMPLES = {
     "stability": "landslide-vv stability stratified-column --grid cfl=0.5,1.25,2.5",
     "trade": "landslide-vv trade grilli-submerged --recorded-only",
     "record": "landslide-vv record reports/runs/poiseuille",
+    "warm": "landslide-vv warm",
 }
 
 
