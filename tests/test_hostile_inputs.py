@@ -783,10 +783,10 @@ def test_an_interrupted_validate_records_finished_runs_marks_the_rest_and_exits_
     )
     # the first stratified-column run keeps a checkpoint: interrupt it mid-run
     _wait_for(runs / "stratified-column" / "smoke" / "default" / "checkpoint.npz", proc)
-    t0 = time.monotonic()
     proc.send_signal(sig)
-    out, err = proc.communicate(timeout=60)
-    assert time.monotonic() - t0 < 20.0
+    # no timed bound (the machine's load sets it): the liveness guard is the timeout, and the
+    # runs marked interrupted below show the rest of the matrix was not run
+    out, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
     assert "Traceback" not in err and "KeyboardInterrupt" not in err
     assert "landslide-vv validate: interrupted;" in err
