@@ -717,6 +717,10 @@ def test_validate_prints_the_thread_count_numba_allows(tmp_path):
 
 
 # Interruption and kill -9 -------------------------------------------------------------------
+def _default_sigint() -> None:
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def _wait_for(path: Path, proc: subprocess.Popen, timeout: float = 120.0) -> None:
     t0 = time.monotonic()
     while not path.exists():
@@ -779,7 +783,15 @@ def test_an_interrupted_validate_records_finished_runs_marks_the_rest_and_exits_
     argv += ["--runs", str(runs), "--history", str(hist)]
     env = {**os.environ, "NUMBA_NUM_THREADS": "1"}
     proc = subprocess.Popen(
-        [*CLI, *argv], cwd=REPO, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+        [*CLI, *argv],
+        cwd=REPO,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        # a background job of a non-interactive shell inherits SIGINT ignored, and Python then
+        # keeps it ignored: give the child the default disposition, as at a terminal
+        preexec_fn=_default_sigint,
     )
     # the first stratified-column run keeps a checkpoint: interrupt it mid-run
     _wait_for(runs / "stratified-column" / "smoke" / "default" / "checkpoint.npz", proc)
