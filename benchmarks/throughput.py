@@ -4,18 +4,24 @@ Writes ``reports/bench.json`` with ``particle_stage_updates_per_s`` and ``pair_i
 keyed by thread count (a contract read by other tools), plus the full-step wall time and the
 wall time per simulated second of the Grilli slide at dx = 8 mm (eta_max = 1e3 Pa s) with the
 explicit and the RKL2 viscous integrator (``grilli_wall_s_per_simulated_s``).
+
+Each timing is repeated: the rates above come from the fastest repeat (the machine's capacity,
+least disturbed by other work); ``timings`` holds the minimum, median and maximum of every one
+and their spread, so that one slow sample cannot pass for a regression, and ``workload`` says
+what was timed (particles, neighbours per particle, lattice perturbation).
 """
 
 from __future__ import annotations
 
 import os
 import platform
+import statistics
 import time
 from pathlib import Path
 
 import numba
 
-from benchmarks.workload import build, interacting_pairs
+from benchmarks.workload import WORKLOAD, build, interacting_pairs
 from cases.harness import git_commit, write_json_atomic
 from cases.registry import get_case
 from solver.simulation import simulate
@@ -37,13 +43,25 @@ def grilli_cost(integrator: str) -> tuple[float, dict[str, int]]:
     return wall / (GRILLI_WINDOW_S[1] - GRILLI_WINDOW_S[0]), dict(summary.limiters)
 
 
-def _best(fn, repeats: int) -> float:
-    best = float("inf")
+# repeats of each timing: the stage is timed more often than the step, which costs four stages
+STAGE_REPEATS, STEP_REPEATS = 7, 5
+
+
+def _timed(fn, repeats: int) -> dict[str, float]:
+    """Wall seconds of ``repeats`` calls: min, median, max and the spread (max - min) / min."""
+    samples = []
     for _ in range(repeats):
         t0 = time.perf_counter()
         fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
+        samples.append(time.perf_counter() - t0)
+    lo, hi = min(samples), max(samples)
+    return {
+        "min_s": lo,
+        "median_s": statistics.median(samples),
+        "max_s": hi,
+        "spread": (hi - lo) / lo,
+        "repeats": repeats,
+    }
 
 
 def main() -> None:
@@ -55,6 +73,12 @@ def main() -> None:
     out: dict = {
         "n_fluid_particles": n_fluid,
         "pair_interactions_per_stage": pairs,
+        "workload": {
+            "what": WORKLOAD,
+            "neighbours_per_particle": pairs / n_fluid,
+            "h_over_dx": integ.numerics.h_over_dx,
+        },
+        "timings": {},
         "particle_stage_updates_per_s": {},
         "pair_interactions_per_s": {},
         "particle_stage_updates_per_s_frozen_diffusion": {},
@@ -65,10 +89,14 @@ def main() -> None:
     max_threads = numba.config.NUMBA_NUM_THREADS
     for threads in sorted({1, min(2, max_threads)}):
         numba.set_num_threads(threads)
-        t_full = _best(lambda: integ.evaluate(True), 5)
-        t_frozen = _best(lambda: integ.evaluate(False), 5)
-        t_step = _best(lambda: integ.step(1e-9), 3)
         key = str(threads)
+        timings = {
+            "stage_with_diffusion": _timed(lambda: integ.evaluate(True), STAGE_REPEATS),
+            "stage_frozen_diffusion": _timed(lambda: integ.evaluate(False), STAGE_REPEATS),
+            "full_rk4_step": _timed(lambda: integ.step(1e-9), STEP_REPEATS),
+        }
+        out["timings"][key] = timings
+        t_full, t_frozen, t_step = (timings[k]["min_s"] for k in timings)
         out["particle_stage_updates_per_s"][key] = n_fluid / t_full
         out["pair_interactions_per_s"][key] = pairs / t_full
         out["particle_stage_updates_per_s_frozen_diffusion"][key] = n_fluid / t_frozen
@@ -78,6 +106,10 @@ def main() -> None:
             f"{n_fluid / t_full:.3e} particle-stage updates per second, "
             f"{pairs / t_full:.3e} pair interactions per second; frozen-diffusion stage "
             f"{n_fluid / t_frozen:.3e} updates/s; full RK4 step {t_step:.3f} s"
+        )
+        print(
+            "  spread over the repeats (max - min) / min: "
+            + ", ".join(f"{name} {t['spread']:.1%}" for name, t in timings.items())
         )
     out["grilli_wall_s_per_simulated_s"] = {}
     for integrator in ("explicit", "rkl2"):

@@ -11,6 +11,11 @@ from solver.integrator import RK4Integrator
 from solver.particles import make_particles
 
 DX = 0.004
+WORKLOAD = (
+    "400 x 300 fluid particles (dx = 4 mm) on a lattice perturbed by up to 0.2 dx, two phases "
+    "(1000 and 1900 kg/m^3), hydrostatic density, in a walled box; h = 2 dx; incremental "
+    "density diffusion"
+)
 
 
 def build(nx: int = 400, ny: int = 300, seed: int = 7) -> RK4Integrator:
