@@ -179,13 +179,81 @@ class GhostLayer:
     normals: np.ndarray
 
 
-def build_ghosts(walls: list[Wall], dx: float, n_layers: int = 4) -> GhostLayer:
-    """Ghost particles along every wall segment (SPEC §2.1 steps 1-3).
+# An interior vertex that turns the wall by more than this is a corner: the ghost rows of the
+# segments on either side are laid apart and overlap there. Below it the segments are a sampled
+# curve, and their rows follow its arc length.
+CORNER_DEG = 20.0
 
-    Candidates ``a + (i + 1/2) dx t - (l + 1/2) dx n`` for l < n_layers; a segment that joins
-    another is extended by ``n_layers dx`` at that end so corners fill. Candidates must lie on the
-    solid side and within ``n_layers dx`` of the wall; longer segments go first and a candidate
-    closer than 0.6 dx to an accepted ghost is dropped (merges overlaps at concave corners).
+
+def smooth_runs(wall: Wall) -> list[tuple[int, int]]:
+    """The wall's segments as runs ``[a, b)`` between corners (see :data:`CORNER_DEG`)."""
+    d = np.diff(wall.vertices, axis=0)
+    heading = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.degrees(np.abs((np.diff(heading) + np.pi) % (2.0 * np.pi) - np.pi))
+    cuts = [0, *(k + 1 for k in np.flatnonzero(turn > CORNER_DEG)), len(d)]
+    return list(zip(cuts[:-1], cuts[1:], strict=True))
+
+
+def _row_positions(v: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Points at arc lengths ``s`` along the polyline ``v`` (straight on past its ends) and the
+    normal there, interpolated between the vertex normals (a segment's own at the ends)."""
+    d = np.diff(v, axis=0)
+    length = np.hypot(d[:, 0], d[:, 1])
+    t = d / length[:, None]
+    n = np.column_stack([-t[:, 1], t[:, 0]])
+    vn = np.vstack([n[:1], n[:-1] + n[1:], n[-1:]])
+    vn /= np.hypot(vn[:, 0], vn[:, 1])[:, None]
+    c = np.concatenate([[0.0], np.cumsum(length)])
+    j = np.clip(np.searchsorted(c, s, side="right") - 1, 0, len(d) - 1)
+    along = s - c[j]
+    pos = v[j] + along[:, None] * t[j]
+    tau = np.clip(along / length[j], 0.0, 1.0)[:, None]
+    normal = (1.0 - tau) * vn[j] + tau * vn[j + 1]
+    normal /= np.hypot(normal[:, 0], normal[:, 1])[:, None]
+    return pos, normal
+
+
+def _row_candidates(
+    v: np.ndarray, joined: tuple[bool, bool], dx: float, n_layers: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Ghost candidates (and their normals) behind the polyline ``v``: rows every dx along its
+    arc length, ``n_layers`` deep, run on by ``n_layers dx`` past an end that joins another
+    segment (``joined`` = start, end) so that corners fill. A single segment gives exactly the
+    rows ``a + (i + 1/2) dx t - (l + 1/2) dx n`` of SPEC §2.1."""
+    ext0, ext1 = (n_layers * dx if j else 0.0 for j in joined)
+    total = float(np.sum(np.hypot(*np.diff(v, axis=0).T)))
+    # anchor the rows at a joined end so that they line up with the neighbour's whatever the
+    # length (and with a fluid lattice started at that corner)
+    if not joined[0] and joined[1]:
+        v, ext0, ext1 = v[::-1], ext1, ext0
+    s = np.arange(-ext0, total + ext1 - 1e-12 * dx, dx) + 0.5 * dx
+    s = s[s < total + ext1]
+    back = -1.0 if not joined[0] and joined[1] else 1.0
+    layers = (np.arange(n_layers) + 0.5) * dx
+    if len(v) == 2:
+        # one segment: its own tangent and normal, as SPEC §2.1 writes the rows
+        t = back * (v[1] - v[0]) / total
+        n = np.array([-t[1], t[0]])
+        S, L = np.meshgrid(s, layers, indexing="ij")
+        cand = v[0] + back * S.reshape(-1, 1) * t - L.reshape(-1, 1) * n
+        return cand, np.tile(n, (len(cand), 1))
+    pos, normal = _row_positions(v, s)
+    # walked backwards, the left-hand normal points into the solid
+    normal = back * normal
+    cand = pos[:, None, :] - layers[None, :, None] * normal[:, None, :]
+    return cand.reshape(-1, 2), np.repeat(normal, n_layers, axis=0)
+
+
+def build_ghosts(walls: list[Wall], dx: float, n_layers: int = 4) -> GhostLayer:
+    """Ghost particles behind every wall (SPEC §2.1 steps 1-3).
+
+    Each run of segments between corners (:func:`smooth_runs`; a straight wall's segments are
+    runs of one) gets the rows of :func:`_row_candidates`. Candidates must lie on the solid side
+    and within ``n_layers dx`` of the wall; longer runs go first and a candidate closer than
+    0.6 dx to an accepted ghost is dropped (merges overlaps at concave corners). Laying a sampled
+    curve's rows along its arc length, not segment by segment, keeps them even where the
+    segments are shorter than a spacing: there the per-segment rows, each run on past its ends,
+    overlapped and thinned out unevenly, and water leaked through (a bed sampled every dx/2).
     """
     if not dx > 0.0:
         raise ConfigError(f"dx must be > 0, got {dx}")
@@ -195,29 +263,21 @@ def build_ghosts(walls: list[Wall], dx: float, n_layers: int = 4) -> GhostLayer:
     lengths = np.hypot(seg[:, 2] - seg[:, 0], seg[:, 3] - seg[:, 1])
     span = float(np.sum(lengths)) + 2.0 * n_layers * dx * len(seg)
     _check_lattice_size(int(min(span / dx + len(seg), 1e30)) * n_layers, dx, "the wall ghosts")
+    runs = [
+        (wall.vertices[a : b + 1], (a > 0, b < len(wall.vertices) - 1))
+        for wall in walls
+        for a, b in smooth_runs(wall)
+    ]
+    run_lengths = np.array([np.sum(np.hypot(*np.diff(v, axis=0).T)) for v, _ in runs])
     accepted: list[np.ndarray] = []
     normals: list[np.ndarray] = []
     occupied: dict[tuple[int, int], list[np.ndarray]] = {}
     cell = 0.6 * dx
-    for k in np.argsort(-lengths, kind="stable"):
-        x0, y0, x1, y1 = seg[k, :4]
-        t = np.array([x1 - x0, y1 - y0]) / lengths[k]
-        n = np.array([-t[1], t[0]])
-        ext0 = n_layers * dx if seg[k, 5] > 0.5 else 0.0
-        ext1 = n_layers * dx if seg[k, 6] > 0.5 else 0.0
-        # Anchor the row at a joined end so that it lines up with the neighbouring segment's
-        # ghosts (and with a fluid lattice started at that corner) whatever the length.
-        anchor, sign = (np.array([x0, y0]), 1.0)
-        if seg[k, 5] < 0.5 and seg[k, 6] > 0.5:
-            anchor, sign, ext0, ext1 = np.array([x1, y1]), -1.0, ext1, ext0
-        s = np.arange(-ext0, lengths[k] + ext1 - 1e-12 * dx, dx) + 0.5 * dx
-        s = s[s < lengths[k] + ext1]
-        layers = (np.arange(n_layers) + 0.5) * dx
-        S, Lr = np.meshgrid(s, layers, indexing="ij")
-        cand = anchor + sign * S.reshape(-1, 1) * t - Lr.reshape(-1, 1) * n
+    for k in np.argsort(-run_lengths, kind="stable"):
+        cand, cand_normal = _row_candidates(*runs[k], dx, n_layers)
         sd = signed_distance(cand, walls)
         keep = (sd < 0.0) & (sd > -n_layers * dx)
-        for p in cand[keep]:
+        for p, n in zip(cand[keep], cand_normal[keep], strict=True):
             key = (int(np.floor(p[0] / cell)), int(np.floor(p[1] / cell)))
             near = False
             for ix in (key[0] - 1, key[0], key[0] + 1):
