@@ -82,10 +82,7 @@ def git_commit() -> str:
 
 def solver_fingerprint() -> str:
     """Hash of the solver's source: results depend on it, not on the commit message."""
-    h = hashlib.sha256()
-    for path in sorted(Path(solver.__file__).parent.glob("*.py")):
-        h.update(path.read_bytes())
-    return h.hexdigest()[:16]
+    return jit_cache.source_digest()
 
 
 def input_hash(case: Case, params: Mapping[str, Any]) -> str:

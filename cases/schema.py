@@ -1277,6 +1277,14 @@ def _read_references(top: _Table) -> dict[str, ReferenceCurve]:
     return references
 
 
+def _known_parameter(table: _Table, key: str, defaults: Mapping[str, Any]) -> None:
+    if key not in defaults:
+        raise CaseFileError(
+            f"{table.source}: {table.key(key)}: unknown parameter {key!r}; expected one of: "
+            f"{', '.join(sorted(defaults))}"
+        )
+
+
 def _set_strings(table: _Table, name: str, defaults: Mapping[str, Any]) -> dict[str, str]:
     """A table of ``--set`` values (strings or numbers) of known parameters."""
     sets = table.sub(name)
@@ -1284,11 +1292,7 @@ def _set_strings(table: _Table, name: str, defaults: Mapping[str, Any]) -> dict[
         return {}
     out = {}
     for key, value in sets.data.items():
-        if key not in defaults:
-            raise CaseFileError(
-                f"{table.source}: {sets.key(key)}: unknown parameter {key!r}; expected one of: "
-                f"{', '.join(sorted(defaults))}"
-            )
+        _known_parameter(sets, key, defaults)
         if not (isinstance(value, str) or (_is_number(value) and math.isfinite(value))):
             raise sets.error(key, "a string or a finite number (a --set value)", value)
         sets.used.add(key)
@@ -1300,11 +1304,7 @@ def _grid(table: _Table, defaults: Mapping[str, Any]) -> dict[str, list[str]]:
     """A grid: parameter -> array of values (strings or numbers), each parameter known."""
     grid = {}
     for key, values in table.data.items():
-        if key not in defaults:
-            raise CaseFileError(
-                f"{table.source}: {table.key(key)}: unknown parameter {key!r}; expected one of: "
-                f"{', '.join(sorted(defaults))}"
-            )
+        _known_parameter(table, key, defaults)
         if not (isinstance(values, list) and values) or not all(
             isinstance(v, str) or (_is_number(v) and math.isfinite(v)) for v in values
         ):

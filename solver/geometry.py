@@ -115,40 +115,37 @@ def _signed_distance_point(px: float, py: float, seg: np.ndarray) -> tuple[float
     return (d if side >= 0.0 else -d), best_k
 
 
-@njit(cache=True)
-def _vertex_normal(seg: np.ndarray, k: int, end: int) -> tuple[float, float]:
-    """Unit normal at the start (``end`` 0) or end (1) of segment k: the mean of the normals of
-    the two segments that share the vertex, or segment k's own at a free end."""
-    ll = np.hypot(seg[k, 2] - seg[k, 0], seg[k, 3] - seg[k, 1])
-    nx, ny = -(seg[k, 3] - seg[k, 1]) / ll, (seg[k, 2] - seg[k, 0]) / ll
-    j = k - 1 if end == 0 else k + 1
-    if seg[k, 5 + end] > 0.5:
-        lj = np.hypot(seg[j, 2] - seg[j, 0], seg[j, 3] - seg[j, 1])
-        nx, ny = nx - (seg[j, 3] - seg[j, 1]) / lj, ny + (seg[j, 2] - seg[j, 0]) / lj
-    n = np.hypot(nx, ny)
-    return nx / n, ny / n
+def vertex_normals(v: np.ndarray) -> np.ndarray:
+    """Unit normals (k, 2) at the vertices of a polyline (fluid on the left): the mean of the two
+    segment normals that meet at an interior vertex, a segment's own at an end."""
+    d = np.diff(v, axis=0)
+    t = d / np.hypot(d[:, 0], d[:, 1])[:, None]
+    n = np.column_stack([-t[:, 1], t[:, 0]])
+    vn = np.vstack([n[:1], n[:-1] + n[1:], n[-1:]])
+    return vn / np.hypot(vn[:, 0], vn[:, 1])[:, None]
+
+
+def segment_vertex_normals(walls: list[Wall]) -> np.ndarray:
+    """Per row of :func:`segment_table`: the vertex normals at its start and end (n, 4)."""
+    rows = [np.hstack([vn[:-1], vn[1:]]) for vn in (vertex_normals(w.vertices) for w in walls)]
+    return np.vstack(rows) if rows else np.zeros((0, 4))
 
 
 @njit(cache=True)
-def smooth_normals(px: np.ndarray, py: np.ndarray, seg: np.ndarray) -> np.ndarray:
+def smooth_normals(px: np.ndarray, py: np.ndarray, seg: np.ndarray, vn: np.ndarray) -> np.ndarray:
     """For points whose nearest segment is on a smooth wall, the normal interpolated linearly
-    between that segment's two vertex normals at the point's projection (Phong); NaN rows for
-    the others."""
+    between that segment's two vertex normals ``vn`` (:func:`segment_vertex_normals`) at the
+    point's projection (Phong); NaN rows for the others."""
     out = np.full((px.shape[0], 2), np.nan)
     for i in range(px.shape[0]):
-        best, best_k, best_t = 1e300, -1, 0.0
-        for k in range(seg.shape[0]):
-            tx, ty = seg[k, 2] - seg[k, 0], seg[k, 3] - seg[k, 1]
-            t = ((px[i] - seg[k, 0]) * tx + (py[i] - seg[k, 1]) * ty) / (tx * tx + ty * ty)
-            t = min(max(t, 0.0), 1.0)
-            d2 = (px[i] - seg[k, 0] - t * tx) ** 2 + (py[i] - seg[k, 1] - t * ty) ** 2
-            if d2 < best - 1e-18:
-                best, best_k, best_t = d2, k, t
-        if best_k < 0 or seg[best_k, 7] < 0.5:
+        _, k = _signed_distance_point(px[i], py[i], seg)
+        if k < 0 or seg[k, 7] < 0.5:
             continue
-        ax, ay = _vertex_normal(seg, best_k, 0)
-        bx, by = _vertex_normal(seg, best_k, 1)
-        nx, ny = (1.0 - best_t) * ax + best_t * bx, (1.0 - best_t) * ay + best_t * by
+        tx, ty = seg[k, 2] - seg[k, 0], seg[k, 3] - seg[k, 1]
+        t = ((px[i] - seg[k, 0]) * tx + (py[i] - seg[k, 1]) * ty) / (tx * tx + ty * ty)
+        t = min(max(t, 0.0), 1.0)
+        nx = (1.0 - t) * vn[k, 0] + t * vn[k, 2]
+        ny = (1.0 - t) * vn[k, 1] + t * vn[k, 3]
         n = np.hypot(nx, ny)
         out[i, 0], out[i, 1] = nx / n, ny / n
     return out
@@ -200,9 +197,7 @@ def _row_positions(v: np.ndarray, s: np.ndarray) -> tuple[np.ndarray, np.ndarray
     d = np.diff(v, axis=0)
     length = np.hypot(d[:, 0], d[:, 1])
     t = d / length[:, None]
-    n = np.column_stack([-t[:, 1], t[:, 0]])
-    vn = np.vstack([n[:1], n[:-1] + n[1:], n[-1:]])
-    vn /= np.hypot(vn[:, 0], vn[:, 1])[:, None]
+    vn = vertex_normals(v)
     c = np.concatenate([[0.0], np.cumsum(length)])
     j = np.clip(np.searchsorted(c, s, side="right") - 1, 0, len(d) - 1)
     along = s - c[j]

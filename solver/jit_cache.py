@@ -17,10 +17,11 @@ SOLVER_ROOT = Path(__file__).resolve().parent
 
 
 def source_digest(root: Path = SOLVER_ROOT) -> str:
-    """Digest of every solver source file (name and bytes)."""
+    """Digest of the solver's sources (their bytes in name order): the solver fingerprint that
+    results record (``cases.harness.solver_fingerprint``)."""
     h = hashlib.sha256()
     for path in sorted(root.glob("*.py")):
-        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+        h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 

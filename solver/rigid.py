@@ -25,7 +25,14 @@ import pandas as pd
 from numba import njit
 
 from .config import ConfigError
-from .geometry import Wall, lattice_points, segment_table, signed_distance_many, smooth_normals
+from .geometry import (
+    Wall,
+    lattice_points,
+    segment_table,
+    segment_vertex_normals,
+    signed_distance_many,
+    smooth_normals,
+)
 
 
 def _signed_area(poly: np.ndarray) -> float:
@@ -434,6 +441,10 @@ class PlanarContact:
     def any_smooth(self) -> bool:
         return any(w.smooth for w in self.walls)
 
+    @cached_property
+    def vertex_normals(self) -> np.ndarray:
+        return segment_vertex_normals(list(self.walls))
+
     def initial_state(self, spec: RigidBodySpec) -> np.ndarray:
         return np.array([*spec.centroid, 0.0, 0.0, 0.0, 0.0])
 
@@ -468,7 +479,9 @@ class PlanarContact:
         normal = grad / norm[:, None]
         if self.any_smooth:
             # on a smooth bed the normal turns continuously (Wall.smooth)
-            smooth = smooth_normals(p[:, 0].copy(), p[:, 1].copy(), self.segments)
+            smooth = smooth_normals(
+                p[:, 0].copy(), p[:, 1].copy(), self.segments, self.vertex_normals
+            )
             on = np.isfinite(smooth[:, 0])
             normal[on] = smooth[on]
         return r, sd[0], normal

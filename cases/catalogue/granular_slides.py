@@ -434,8 +434,11 @@ def compare_profiles(
             metrics[f"nrmse_max_{tag}"] = err.nrmse_max
             metrics[f"rmse_m_{tag}"] = err.rmse_m
             metrics[f"curve_dist_m_{tag}"] = err.curve_dist_m
-            metrics[f"nrmse_xrange_{tag}"] = err.rmse_m / float(np.ptp(curve.x))
-            metrics[f"curve_nrmse_range_{tag}"] = err.curve_dist_m / float(np.ptp(curve.y))
+            readings = {
+                "nrmse_xrange": err.rmse_m / float(np.ptp(curve.x)),
+                "curve_nrmse_range": err.curve_dist_m / float(np.ptp(curve.y)),
+            }
+            metrics.update({f"{name}_{tag}": value for name, value in readings.items()})
             shape = shape_errors(
                 model_shape(
                     x,
@@ -458,6 +461,7 @@ def compare_profiles(
                     "rmse_m": err.rmse_m,
                     "curve_dist_m": err.curve_dist_m,
                     "n_points": err.n_points,
+                    **readings,
                     **shape,
                 }
             )

@@ -152,8 +152,8 @@ def _shape_table(run: dict[str, Any]) -> str:
                 "max thickness error [mm]": 1e3 * r["max_thickness_err_m"],
                 "RMSE / y-range": r["nrmse_range"],
                 "RMSE / y-max": r["nrmse_max"],
-                "RMSE / x-range": r["rmse_m"] / np.ptp(refs[r["reference"]].x),
-                "curve distance / y-range": r["curve_dist_m"] / np.ptp(refs[r["reference"]].y),
+                "RMSE / x-range": r["nrmse_xrange"],
+                "curve distance / y-range": r["curve_nrmse_range"],
                 "note": "floor: the initial state" if r["t_model_s"] == 0.0 else "",
             }
         )
