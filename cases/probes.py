@@ -98,6 +98,8 @@ class Snapshots(Observer):
                 "eta_pa_s": view.eta,
                 "pe_pa": view.pe,
                 "phi_p": view.phi_p,
+                "phi_s": view.phi_s,
+                "rho_w_kg_m3": view.rho_w,
             }
         )
 

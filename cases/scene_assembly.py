@@ -21,6 +21,7 @@ from cases.case import numerics_from
 from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
 from cases.polygons import area_centroid
 from cases.schema import (
+    GRANULAR_FLAGS,
     GRANULAR_FORM_KEYS,
     GRANULAR_KEYS,
     HYDROSTATIC,
@@ -118,6 +119,9 @@ class SceneAssembler:
         for key, (f, _, _) in GRANULAR_FORM_KEYS.items():
             if f"{key}_{name}" in params:
                 values[f] = params[f"{key}_{name}"]
+        values.update({f: params[f"{key}_{name}"] for key, f in GRANULAR_FLAGS.items()})
+        if f"phi_0_{name}" in params:
+            values["phi_0"] = params[f"phi_0_{name}"]
         rheology = params[f"rheology_{name}"]
         try:
             granular = Granular(regime=params[f"regime_{name}"], rheology=rheology, **values)

@@ -89,6 +89,11 @@ Top level
         fluid), ``j_mu1`` (default 0.32), ``j_mu2`` (default 0.7), ``j0`` (default 0.005),
         ``phi_c`` (default 0.585), ``k_alpha`` (default 0.635, visco_inertial only)). The
         Papanastasiou ``m_s`` and the clip apply to every form.
+    ``dilatancy`` (bool, default false; mu_i only)  the dilatancy law with pore-pressure
+        feedback (``solver.dilatancy``): ``phi_0`` (in (0, 1), required with it) the initial
+        packing, ``dilatancy_k`` (default 4.09), ``dilatancy_phi_c`` (default 0.6) and
+        ``dilatancy_b`` (default 0.31) of ``tan psi = K (phi - phi_c/(1 + b I))``;
+        ``dilatancy_pore`` (bool, default true) false keeps the pore water out of it.
 
 ``model = "rigid"``: every region of the phase is one rigid body (``solver.rigid``, SPEC §3)
     of uniform density, coupled to the fluid at every RK4 stage (``solver.rigid_coupling``).
@@ -358,7 +363,13 @@ GRANULAR_KEYS: dict[str, tuple[str, str, bool]] = {
     "j0": ("j0", "-", True),
     "phi_c": ("phi_c", "-", True),
     "k_alpha": ("k_alpha", "-", True),
+    "dilatancy_k": ("dilatancy_k", "-", True),
+    "dilatancy_phi_c": ("dilatancy_phi_c", "-", True),
+    "dilatancy_b": ("dilatancy_b", "-", True),
 }
+# Switches of a granular phase (TOML key -> Granular field, a boolean with its default): the
+# dilatancy law (solver.dilatancy), whose initial packing phi_0 is then required.
+GRANULAR_FLAGS: dict[str, str] = {"dilatancy": "dilatancy", "dilatancy_pore": "dilatancy_pore"}
 GRANULAR_REQUIRED = ("d_s", "rho_grain")
 # Constants without a default, required by the model form that reads them (TOML key ->
 # (Granular field, unit, the forms that need it)); a parameter only where the file gives them.
@@ -960,6 +971,11 @@ def _read_granular(table: _Table, name: str, params: _Parameters) -> None:
         if rheology in forms or table.has(key):
             minimum = 0.0 if key == "tau_y" else None
             values[key] = table.number(key, unit, positive=minimum is None, minimum=minimum)
+    for key, attr in GRANULAR_FLAGS.items():
+        flag = table.flag(key, _default(Granular, attr))
+        params.add(f"{key}_{name}", table.key(key), flag)
+    if params.defaults[f"dilatancy_{name}"] or table.has("phi_0"):
+        values["phi_0"] = table.number("phi_0", "-", positive=True)
     for key, value in values.items():
         params.add(f"{key}_{name}", table.key(key), value)
 

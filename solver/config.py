@@ -156,7 +156,12 @@ class Granular:
     ``eta_fluid_pa_s`` and the constants ``j_mu1``, ``j_mu2``, ``j0``, ``phi_c`` (Boyer,
     Guazzelli & Pouliquen 2011) and ``k_alpha`` (Trulsson, Andreotti & Claudin 2012). The
     Herschel-Bulkley and Newtonian values have no default: a phase that picks the form gives
-    them.
+    them. ``dilatancy`` (mu(I) only; off by default) adds the dilatancy angle
+    ``tan psi = K (phi - phi_eq(I))`` of a carried volume fraction phi to the friction and its
+    contraction to the pore water (solver.dilatancy gives the equations and sources): initial
+    packing ``phi_0`` (no default), ``dilatancy_k`` K, and ``phi_eq(I) = dilatancy_phi_c /
+    (1 + dilatancy_b I)``; ``dilatancy_pore`` False keeps the pore water out of it (the
+    friction term alone).
     """
 
     d_s_m: float
@@ -180,6 +185,12 @@ class Granular:
     j0: float = 0.005
     phi_c: float = 0.585
     k_alpha: float = 0.635
+    dilatancy: bool = False
+    phi_0: float | None = None
+    dilatancy_k: float = 4.09
+    dilatancy_phi_c: float = 0.6
+    dilatancy_b: float = 0.31
+    dilatancy_pore: bool = True
 
     def __post_init__(self) -> None:
         for name in ("d_s_m", "rho_grain_kg_m3", "i0", "c_d", "m_s", "eta_max_pa_s"):
@@ -196,6 +207,8 @@ class Granular:
         check_choice("granular regime", self.regime, GRANULAR_REGIMES)
         check_choice("granular rheology", self.rheology, RHEOLOGY_FORMS)
         self._check_form()
+        if self.dilatancy:
+            self._check_dilatancy()
 
     def _check_form(self) -> None:
         """The constants the chosen form reads, each named where it is missing or invalid."""
@@ -219,6 +232,20 @@ class Granular:
                     f"granular j_mu1, j_mu2 must satisfy 0 <= j_mu1 <= j_mu2, got {self.j_mu1}, "
                     f"{self.j_mu2}"
                 )
+
+    def _check_dilatancy(self) -> None:
+        """The dilatancy law's constants (solver.dilatancy), each named where it is invalid."""
+        if self.rheology_code != Rheology.MU_I:
+            raise ConfigError(
+                f"granular dilatancy adds tan(psi) to mu(I): it needs rheology 'mu_i', got "
+                f"{self.rheology!r}"
+            )
+        for name in ("phi_0", "dilatancy_phi_c"):
+            value = getattr(self, name)
+            if value is None or not 0.0 < value < 1.0:
+                raise ConfigError(f"granular {name} must lie in (0, 1), got {value!r}")
+        for name in ("dilatancy_k", "dilatancy_b"):
+            _require_positive(name, getattr(self, name))
 
     @property
     def regime_code(self) -> GranularRegime:

@@ -19,6 +19,7 @@ import numpy as np
 from numba import njit, prange
 
 from .config import GranularRegime, Phase, Rheology
+from .dilatancy import phi_eq_inertial, tan_psi
 from .kernels import dw_over_r, w
 from .les import eddy_viscosity
 from .neighbours import Csr
@@ -37,7 +38,9 @@ T_GRANULAR, T_REGIME, T_DS, T_RHO_DRY, T_RHO_SUB, T_MU1, T_MU2, T_I0, T_M, T_EMI
 T_FORM, T_TAU_Y, T_K_HB, T_N_HB, T_ETA_N, T_ETA_F, T_JMU1, T_JMU2, T_J0, T_PHIC, T_ALPHA = range(
     12, 23
 )
-N_COLUMNS = 23
+# The dilatancy law of a mu(I) phase (solver.dilatancy): on (1), K, phi_c and b of phi_eq(I).
+T_DIL, T_DK, T_DPHIC, T_DB = range(23, 27)
+N_COLUMNS = 27
 
 
 def phase_table(phases: Sequence[Phase], water_phase: int) -> np.ndarray:
@@ -65,7 +68,7 @@ def phase_table(phases: Sequence[Phase], water_phase: int) -> np.ndarray:
             g.eta_min_pa_s,
             g.eta_max_pa_s,
         )
-        table[k, T_FORM:] = (
+        table[k, T_FORM:T_DIL] = (
             g.rheology_code,
             g.yield_stress_pa or 0.0,
             g.consistency_pa_sn or 0.0,
@@ -78,6 +81,8 @@ def phase_table(phases: Sequence[Phase], water_phase: int) -> np.ndarray:
             g.phi_c,
             g.k_alpha,
         )
+        if g.dilatancy:
+            table[k, T_DIL:] = (1.0, g.dilatancy_k, g.dilatancy_phi_c, g.dilatancy_b)
     return table
 
 
@@ -127,39 +132,62 @@ def _form_viscosity(table: np.ndarray, ph: int, g: float, p_eff: float, rho_star
 
 
 @njit(inline="always", fastmath=True, cache=True)
-def _granular_viscosity(
-    table: np.ndarray, ph: int, wet: int, g: float, sw: float, sp: float, spp: float
+def _dilatancy(
+    table: np.ndarray, ph: int, phi: float, g: float, p_eff: float, rho_star: float
 ) -> tuple[float, float]:
-    """eta_phys of a granular particle by its phase's model form (mu(I), Eq. 27, the default)
-    and its effective pressure p_e (Eq. 28, Terzaghi: net of the pore pressure when submerged)
-    from the Shepard sums."""
+    """The friction shift tan(psi) and phi_eq(I) of a dilatancy phase (solver.dilatancy) at
+    volume fraction phi. tan(psi) is floored at -mu1, so that mu(I) + tan(psi) >= 0. Without
+    contact stress (p_e <= 0: I undefined) no shift, and phi_eq = phi holds phi."""
+    if not p_eff > 0.0:
+        return 0.0, phi
+    inertial = g * table[ph, T_DS] * np.sqrt(rho_star / p_eff)
+    eq = phi_eq_inertial(inertial, table[ph, T_DPHIC], table[ph, T_DB])
+    return max(tan_psi(phi, eq, table[ph, T_DK]), -table[ph, T_MU1]), eq
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def _granular_viscosity(
+    table: np.ndarray, ph: int, wet: int, g: float, sw: float, sp: float, spp: float, phi: float
+) -> tuple[float, float, float]:
+    """eta_phys of a granular particle by its phase's model form (mu(I), Eq. 27, the default),
+    its effective pressure p_e (Eq. 28, Terzaghi: net of the pore pressure when submerged)
+    from the Shepard sums, and phi_eq of a dilatancy phase (0 otherwise): there mu(I) becomes
+    ``mu(I) + tan(psi)`` of the volume fraction phi."""
     submerged = is_submerged(int(table[ph, T_REGIME]), wet)
     p_eff = (sp - spp) / sw if submerged else sp / sw
     p_eff = max(p_eff, 0.0)
+    rho_star = table[ph, T_RHO_SUB] if submerged else table[ph, T_RHO_DRY]
     if int(table[ph, T_FORM]) != Rheology.MU_I:
-        rho_star = table[ph, T_RHO_SUB] if submerged else table[ph, T_RHO_DRY]
-        return _form_viscosity(table, ph, g, p_eff, rho_star), p_eff
+        return _form_viscosity(table, ph, g, p_eff, rho_star), p_eff, 0.0
+    mu1 = table[ph, T_MU1]
+    mu2 = table[ph, T_MU2]
+    eq = 0.0
+    if table[ph, T_DIL] > 0.0:
+        shift, eq = _dilatancy(table, ph, phi, g, p_eff, rho_star)
+        mu1 += shift
+        mu2 += shift
     e = regularised_viscosity(
         g,
         p_eff,
         table[ph, T_DS],
-        table[ph, T_RHO_SUB] if submerged else table[ph, T_RHO_DRY],
-        table[ph, T_MU1],
-        table[ph, T_MU2],
+        rho_star,
+        mu1,
+        mu2,
         table[ph, T_I0],
         table[ph, T_M],
         table[ph, T_EMIN],
         table[ph, T_EMAX],
     )
-    return e, p_eff
+    return e, p_eff, eq
 
 
 @njit(parallel=True, fastmath=True, cache=True)
 def update_viscosity(
     pt: ParticleArrays, wk: Workspace, nl: Csr, k: StageConstants, table: np.ndarray, n_owned: int
 ) -> None:
-    """Set ``pt.eta`` (and the diagnostics gdot, pe, phi_p, ``wk.water_fraction``) of every
-    fluid particle from the phase ``table`` (:func:`phase_table`).
+    """Set ``pt.eta`` (and the diagnostics gdot, pe, phi_p, ``wk.water_fraction``, and
+    ``wk.phi_eq`` of the grains) of every fluid particle from the phase ``table``
+    (:func:`phase_table`).
 
     ``wk.p_pore`` is the pressure that the pore-water average sees: the pore pressure of a wet
     grain, the pressure of a water particle, the pore ghost pressure of a ghost, 0 otherwise.
@@ -173,7 +201,9 @@ def update_viscosity(
     gdot = pt.gdot
     pe = pt.pe
     phi_p = pt.phi_p
+    phi_s = pt.phi_s
     water_fraction = wk.water_fraction
+    phi_eq = wk.phi_eq
     h, water_phase, cs_l_squared = k.h, k.water_phase, k.cs_l_squared
     s2 = 4.0 * h * h
     w0 = w(0.0, h)
@@ -229,7 +259,7 @@ def update_viscosity(
         water_fraction[i] = water / phys
         e = table[ph, T_ETA]
         if table[ph, T_GRANULAR] > 0.0:
-            e, pe[i] = _granular_viscosity(table, ph, wet[i], g, sw, sp, spp)
+            e, pe[i], phi_eq[i] = _granular_viscosity(table, ph, wet[i], g, sw, sp, spp, phi_s[i])
         eta[i] = e + eddy_viscosity(rho[i], g, cs_l_squared)
 
 

@@ -27,7 +27,7 @@ from .config import (
     Physics,
     ViscousIntegrator,
 )
-from .effective_viscosity import T_GRANULAR, phase_table
+from .effective_viscosity import T_DIL, T_DK, T_GRANULAR, phase_table
 from .geometry import Wall, segment_table
 from .neighbours import NeighbourList, build_neighbour_list, sort_by_cell
 from .particles import KIND_FLUID, ParticleArrays, ParticleSet
@@ -229,6 +229,7 @@ class RK4Integrator:
                 if ph.granular is not None and ph.granular.regime_code == regime
             ]
 
+        self._dilatancy_phases(particles)
         submerged = of_regime(GranularRegime.SUBMERGED)
         self.wetting_phases = of_regime(GranularRegime.WETTING)
         if submerged:
@@ -236,6 +237,23 @@ class RK4Integrator:
         self.constants = StageConstants.of(
             physics, self.numerics, self.bounds[0], self.pore, self.rho_w0
         )
+
+    def _dilatancy_phases(self, particles: ParticleSet) -> None:
+        """K per phase (0: no dilatancy law), whose pore water takes the dilatancy source, and
+        the initial packing phi_0 of their grains (solver.dilatancy). Only grains whose
+        ``phi_s`` is still unset (0) get phi_0: a resumed run keeps its carried phi."""
+        table = self.table
+        self.dilatancy_k = np.ascontiguousarray(table[:, T_DK] * (table[:, T_DIL] > 0.0))
+        self.dilatancy_pore = np.zeros(len(self.dilatancy_k), np.bool_)
+        self.has_dilatancy = bool(np.any(self.dilatancy_k > 0.0))
+        for k, ph in enumerate(self.phases):
+            g = ph.granular
+            if g is None or not g.dilatancy:
+                continue
+            self.dilatancy_pore[k] = g.dilatancy_pore
+            unset = (particles.phase == k) & (particles.kind == KIND_FLUID)
+            unset &= particles.phi_s == 0.0
+            particles.phi_s[unset] = g.phi_0
 
     def _cell_bounds(self) -> tuple[float, float, float, float]:
         """The box, grown by the list radius on periodic sides so that images are binned."""

@@ -47,6 +47,7 @@ class ParticleArrays(NamedTuple):
     pe: np.ndarray
     gdot: np.ndarray
     phi_p: np.ndarray
+    phi_s: np.ndarray
 
 
 @dataclass
@@ -59,7 +60,9 @@ class ParticleSet:
     every physical particle); ``vol`` is m/rho for fluid particles and dx^2 for ghosts (SPEC §0).
     Granular particles carry the pore-water density ``rho_w`` (SPEC §1.9b; 0 where unused), the
     irreversible ``wet`` flag, and the diagnostics of the last stage: effective pressure ``pe``,
-    shear rate ``gdot`` (SPEC E5) and granular volume fraction ``phi_p`` (Eq. 13).
+    shear rate ``gdot`` (SPEC E5) and granular volume fraction ``phi_p`` (Eq. 13). ``phi_s``
+    is the solid volume fraction that the dilatancy law carries (solver.dilatancy; 0 where
+    unused).
     """
 
     x: np.ndarray
@@ -86,6 +89,7 @@ class ParticleSet:
     pe: np.ndarray
     gdot: np.ndarray
     phi_p: np.ndarray
+    phi_s: np.ndarray
 
     def __post_init__(self) -> None:
         n = len(self.x)
@@ -175,4 +179,5 @@ def make_particles(
         pe=np.zeros(nf + ng),
         gdot=np.zeros(nf + ng),
         phi_p=np.zeros(nf + ng),
+        phi_s=np.zeros(nf + ng),
     )

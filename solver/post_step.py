@@ -2,7 +2,9 @@
 
 Each acts on an :class:`solver.integrator.RK4Integrator` at the state the RK4 update (and the
 rigid bodies' ``after_step``) left, in this order: the friction boundary of the granular
-particles (SPEC §2.5), particle shifting (§1.11), and the wetting of dry grains (§1.9b).
+particles (SPEC §2.5), particle shifting (§1.11), and the wetting of dry grains (§1.9b). A
+scene with a dilatancy law first advances the grains' volume fraction and pore water over the
+step (solver.dilatancy).
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .config import Shifting
+from .dilatancy import advance_packing
 from .eos import update_pressure_and_volume
 from .friction import apply_friction
 from .particles import KIND_FLUID
@@ -91,8 +94,25 @@ def wetting(it: RK4Integrator) -> None:
         wet_grains(new, pt.arrays(), wk, it.neighbours.csr, it.constants)
 
 
+def dilatancy(it: RK4Integrator, dt: float) -> None:
+    """Volume fraction and pore water of the dilatancy phases over the step (solver.dilatancy),
+    at the shear rate and phi_eq of the step's last viscosity pass."""
+    if it.has_dilatancy:
+        advance_packing(
+            it.full.arrays(),
+            it.work,
+            it.dilatancy_k,
+            it.dilatancy_pore,
+            it.constants.pore_a,
+            dt,
+            it.n_owned,
+        )
+
+
 def post_step(it: RK4Integrator, dt: float) -> None:
-    """Friction boundary (SPEC §2.5), shifting (§1.11) and wetting (§1.9b) after a step."""
+    """Dilatancy (solver.dilatancy), friction boundary (SPEC §2.5), shifting (§1.11) and
+    wetting (§1.9b) after a step."""
+    dilatancy(it, dt)
     friction(it, dt)
     shift(it, dt)
     wetting(it)

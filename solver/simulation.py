@@ -91,6 +91,8 @@ class ParticleView:
     gdot: np.ndarray
     wet: np.ndarray
     phi_p: np.ndarray
+    phi_s: np.ndarray
+    rho_w: np.ndarray
 
     @classmethod
     def of(cls, pt: ParticleSet, t: float, step: int, numerics: Numerics) -> ParticleView:
@@ -116,6 +118,8 @@ class ParticleView:
             gdot=pt.gdot[f].copy(),
             wet=pt.wet[f].copy(),
             phi_p=pt.phi_p[f].copy(),
+            phi_s=pt.phi_s[f].copy(),
+            rho_w=pt.rho_w[f].copy(),
         )
 
 
@@ -205,7 +209,7 @@ class CheckpointError(ConfigError):
 
 
 # Bumped whenever the arrays or metadata a checkpoint holds change meaning.
-CHECKPOINT_FORMAT = 1
+CHECKPOINT_FORMAT = 2
 
 
 @dataclass(frozen=True)

@@ -35,7 +35,9 @@ class Workspace(NamedTuple):
     (ghosts: the hydrostatic one); ``uv`` the ghosts' viscous velocities; ``diffusion`` the
     frozen D_i; ``ax, ay, drho`` the rates; ``*0`` the state at the step's start and ``k*`` the
     RK4 sums; the ``pore``/``_w`` arrays the same for the pore water (SPEC §1.9b);
-    ``water_fraction`` the water kernel fraction; ``friction`` the last friction force.
+    ``water_fraction`` the water kernel fraction; ``friction`` the last friction force;
+    ``phi_eq`` the steady volume fraction of the dilatancy law at the last viscosity pass
+    (solver.dilatancy).
     """
 
     p: np.ndarray
@@ -69,6 +71,7 @@ class Workspace(NamedTuple):
     water_fraction: np.ndarray
     friction_x: np.ndarray
     friction_y: np.ndarray
+    phi_eq: np.ndarray
 
     @classmethod
     def allocate(cls, n: int) -> Workspace:

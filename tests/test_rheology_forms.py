@@ -38,8 +38,9 @@ def eta_of(gran: Granular, gdot: float, pe: float) -> float:
     """The viscosity the effective-viscosity pass gives a dry grain with these gamma_dot, p_e
     (Shepard sums of one particle: p_e = sp / sw), by the body of its loop."""
     table = phase_table([Phase("grains", 1500.0, 1.0, gran)], -1)
-    eta, p_eff = _granular_viscosity(table, 0, 0, gdot, 1.0, pe, 0.0)
+    eta, p_eff, phi_eq = _granular_viscosity(table, 0, 0, gdot, 1.0, pe, 0.0, 0.0)
     assert p_eff == max(pe, 0.0)
+    assert phi_eq == 0.0
     return eta
 
 

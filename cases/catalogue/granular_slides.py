@@ -117,6 +117,14 @@ class GranularSlide(Case):
             "j0": 0.005,
             "phi_c": 0.585,
             "k_alpha": 0.635,
+            # the dilatancy law of mu(I) (solver.dilatancy: K, phi_eq(I) = phi_c/(1 + b I), the
+            # sources there), off by default; phi_0 defaults to the bulk density's packing
+            # (bulk_packing below)
+            "dilatancy": False,
+            "dilatancy_k": 4.09,
+            "dilatancy_phi_c": 0.6,
+            "dilatancy_b": 0.31,
+            "dilatancy_pore": True,
         }
 
     @abstractmethod
@@ -125,7 +133,7 @@ class GranularSlide(Case):
 
     def default_parameters(self) -> dict[str, Any]:
         params = self.scene_parameters()
-        return {**params, **rheology_reduction(params, self.regime)}
+        return {**params, **rheology_reduction(params, self.regime), **bulk_packing(params)}
 
     # Geometry --------------------------------------------------------------------------------
     @staticmethod
@@ -231,6 +239,7 @@ class GranularSlide(Case):
             eta_newtonian_pa_s=params["eta_newtonian"],
             eta_fluid_pa_s=params["eta_water"],
             **{k: params[k] for k in ("j_mu1", "j_mu2", "j0", "phi_c", "k_alpha")},
+            **{k: params[k] for k in DILATANCY_KEYS},
         )
         return [
             Phase("water", params["rho_water"], params["eta_water"]),
@@ -371,7 +380,7 @@ class GranularSlide(Case):
         # Eqs. 13-15: phi0 from the bulk density, pores filled with water (or air in a dry
         # slide), as the diagnostic smoothed density
         rho_f = params["rho_water"] if self.has_water(params) else 0.0
-        phi0 = (params["rho_bulk"] - rho_f) / (params["rho_grain"] - rho_f)
+        phi0 = bulk_packing(params)["phi_0"]
         for t, frame in snaps.frames.items():
             tables[f"particles_t{t:.4g}"] = frame.assign(
                 rho_smoothed_kg_m3=smoothed_density(
@@ -417,6 +426,25 @@ class GranularSlide(Case):
                 1, sum(limiters.values())
             )
         return CaseOutput(metrics=metrics, tables=tables, reference=reference, notes=notes)
+
+
+# The Granular fields of the dilatancy law, each a parameter of the same name.
+DILATANCY_KEYS = (
+    "dilatancy",
+    "phi_0",
+    "dilatancy_k",
+    "dilatancy_phi_c",
+    "dilatancy_b",
+    "dilatancy_pore",
+)
+
+
+def bulk_packing(params: Mapping[str, Any]) -> dict[str, float]:
+    """``phi_0``: the grains' volume fraction of the bulk density, pores filled with water (air
+    in a dry slide): ``(rho_bulk - rho_f)/(rho_grain - rho_f)`` (Eqs. 13-15). The default
+    initial packing of the dilatancy law; Grilli: (1892 - 1000)/(2500 - 1000) = 0.595."""
+    rho_f = params["rho_water"] if params["water_depth"] else 0.0
+    return {"phi_0": (params["rho_bulk"] - rho_f) / (params["rho_grain"] - rho_f)}
 
 
 def rheology_reduction(params: Mapping[str, Any], regime: str) -> dict[str, float]:

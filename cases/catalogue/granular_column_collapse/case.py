@@ -26,7 +26,12 @@ from cases.catalogue.granular_column_collapse.scaling_laws import (
     band_margin,
     band_verdict,
 )
-from cases.catalogue.granular_slides import GRAINS, GranularSlide, rheology_reduction
+from cases.catalogue.granular_slides import (
+    GRAINS,
+    GranularSlide,
+    bulk_packing,
+    rheology_reduction,
+)
 from cases.probes import contiguous_front
 from cases.slide_shape import model_shape
 from solver.geometry import Wall
@@ -182,7 +187,8 @@ class GranularColumnCollapse(GranularSlide):
     def default_parameters(self) -> dict[str, Any]:
         # the model-form constants reduced at the column's own height (granular_slides)
         params = self.scene_parameters()
-        return {**params, **rheology_reduction(self.slide_params(params), self.regime)}
+        slide = self.slide_params(params)
+        return {**params, **rheology_reduction(slide, self.regime), **bulk_packing(slide)}
 
     # Geometry: the slide's helpers see a column of height H0 on a flat bed ------------------
     def slide_params(self, params: Mapping[str, Any]) -> dict[str, Any]:
