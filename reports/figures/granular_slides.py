@@ -218,15 +218,30 @@ PAPER_FORM_ROWS = {
 }
 
 
+# Variant items that pick the model form: the rheology and the dilatancy law with its packing.
+FORM_SETTINGS = ("rheology=", "dilatancy", "phi_0=")
+
+
+def model_form(run: dict[str, Any]) -> str | None:
+    """The run's model form: its rheology, with the dilatancy law (solver.dilatancy) and its
+    initial packing where that is on; None for a run that names no rheology."""
+    params = run.get("parameters", {})
+    form = params.get("rheology")
+    if form is None or not params.get("dilatancy"):
+        return form
+    pore = "" if params.get("dilatancy_pore", True) else ", friction only"
+    return f"{form} + dilatancy (phi_0 = {float(params['phi_0']):.3g}{pore})"
+
+
 def rheology_form_groups(runs: list[dict[str, Any]]) -> dict[str, list[dict[str, Any]]]:
-    """Runs that differ only in their rheology form, grouped by the rest of their variant
-    (``rheology=<form>`` taken out of it): groups of at least two forms."""
+    """Runs that differ only in their model form (:func:`model_form`), grouped by the rest of
+    their variant (the FORM_SETTINGS items taken out of it): groups of at least two forms."""
     groups: dict[str, dict[str, dict[str, Any]]] = {}
     for r in runs:
-        form = r.get("parameters", {}).get("rheology")
+        form = model_form(r)
         if form is None:
             continue
-        rest = [p for p in str(r["variant"]).split(",") if not p.startswith("rheology=")]
+        rest = [p for p in str(r["variant"]).split(",") if not p.startswith(FORM_SETTINGS)]
         groups.setdefault(",".join(rest) or "default", {})[form] = r
     return {k: list(v.values()) for k, v in groups.items() if len(v) >= 2}
 
@@ -238,9 +253,9 @@ def _form_rows(runs: list[dict[str, Any]]) -> list[dict[str, Any]]:
         rows.append(
             {"form": f"{name} ({source})", "paper NRMSE 0.17 s": a, "paper NRMSE 0.47 s": b}
         )
-    for r in sorted(runs, key=lambda r: str(r["parameters"]["rheology"])):
+    for r in sorted(runs, key=lambda r: str(model_form(r))):
         m = r["metrics"]
-        row: dict[str, Any] = {"form": f"this suite: {r['parameters']['rheology']}"}
+        row: dict[str, Any] = {"form": f"this suite: {model_form(r)}"}
         for t in FORM_TIMES:
             for col, (key, scale) in FORM_COLUMNS.items():
                 row[f"{col} {t} s"] = scale * number(m.get(f"{key}_t{t}"))
@@ -258,7 +273,7 @@ def _form_profiles_figure(runs: list[dict[str, Any]]) -> str:
         return ""
     fig, axes = plt.subplots(1, len(FORM_TIMES), figsize=(10.0, 3.0), squeeze=False)
     for ax, t in zip(axes[0], FORM_TIMES, strict=True):
-        for k, r in enumerate(sorted(runs, key=lambda r: str(r["parameters"]["rheology"]))):
+        for k, r in enumerate(sorted(runs, key=lambda r: str(model_form(r)))):
             prof = load_table(r, "profiles")
             if prof is None or f"y_t{t}_m" not in prof:
                 continue
@@ -269,7 +284,7 @@ def _form_profiles_figure(runs: list[dict[str, Any]]) -> str:
                 prof[f"y_t{t}_m"],
                 lw=1.0,
                 color=f"C{k}",
-                label=str(r["parameters"]["rheology"]),
+                label=str(model_form(r)),
             )
         if t in refs:
             ax.plot(refs[t].x, refs[t].y, "ko", ms=2.5, mfc="none", label="data")
@@ -293,7 +308,8 @@ def _model_form_section(runs: list[dict[str, Any]]) -> str:
         parts.append(
             f"<p>Model forms of the granular rheology ({html.escape(rest)}, dx = "
             f"{', '.join(f'{d:g}' for d in dx)} m; solver.rheology_forms gives each law and its "
-            "source; the Herschel-Bulkley and Newtonian constants are reduced from the case's "
+            "source, solver.dilatancy the dilatancy law; the Herschel-Bulkley and Newtonian "
+            "constants are reduced from the case's "
             "mu(I), cases.catalogue.granular_slides.rheology_reduction, since the paper gives "
             "no values for [8] and [99]). Front error: model minus data (negative: the model "
             "lags); the front is read on profile lines dx/2 apart, so it steps by dx/2. The "
