@@ -260,9 +260,17 @@ def test_report_model_form_table_takes_the_dilatancy_runs(tmp_path: Path) -> Non
             -0.1,
             **{**law, "phi_0": 0.595, "dilatancy_pore": False},
         ),
+        # the bound of no contact friction sits in the same table
+        run(
+            "eta_newtonian=0.001,rheology=newtonian,viscous_integrator=rkl2",
+            -0.089,
+            rheology="newtonian",
+            eta_newtonian=0.001,
+        ),
     ]
     assert list(rheology_form_groups(runs)) == ["viscous_integrator=rkl2"]
     page = _model_form_section(runs)
     assert "this suite: mu_i + dilatancy (phi_0 = 0.555)" in page
     assert "this suite: mu_i + dilatancy (phi_0 = 0.595, friction only)" in page
     assert page.count("this suite: mu_i") == 3  # the plain mu(I) run and the two laws
+    assert "this suite: newtonian (eta_N = 0.001 Pa s)" in page

@@ -218,15 +218,19 @@ PAPER_FORM_ROWS = {
 }
 
 
-# Variant items that pick the model form: the rheology and the dilatancy law with its packing.
-FORM_SETTINGS = ("rheology=", "dilatancy", "phi_0=")
+# Variant items that pick the model form: the rheology, the Newtonian viscosity (eta_N = 1e-3
+# Pa s is the bound of no contact friction) and the dilatancy law with its packing.
+FORM_SETTINGS = ("rheology=", "eta_newtonian=", "dilatancy", "phi_0=")
 
 
 def model_form(run: dict[str, Any]) -> str | None:
-    """The run's model form: its rheology, with the dilatancy law (solver.dilatancy) and its
-    initial packing where that is on; None for a run that names no rheology."""
+    """The run's model form: its rheology (the Newtonian one with its eta_N), with the
+    dilatancy law (solver.dilatancy) and its initial packing where that is on; None for a run
+    that names no rheology."""
     params = run.get("parameters", {})
     form = params.get("rheology")
+    if form == "newtonian":
+        return f"newtonian (eta_N = {float(params['eta_newtonian']):.3g} Pa s)"
     if form is None or not params.get("dilatancy"):
         return form
     pore = "" if params.get("dilatancy_pore", True) else ", friction only"
