@@ -60,11 +60,23 @@ class CaseOutput:
 class ConvergenceStudy:
     """What ``converge`` (and ``validate``) refine: the resolutions per tier, the metrics whose
     observed order is fitted, and each metric's expected band ``(min, max, derivation)``; the
-    gate fails a study whose order leaves its band."""
+    gate fails a study whose order leaves its band.
+
+    ``h_exponent`` says how the kernel length follows the spacing, ``h ~ dx^h_exponent``: 1
+    keeps the case's h/dx at every dx; below 1 the neighbour count grows as dx falls, the
+    joint limit h -> 0, dx/h -> 0 in which SPH converges where a fixed h/dx saturates
+    (Quinlan, Basa & Lastiwka 2006): ``h/dx = (h/dx)_0 (dx_0/dx)^(1 - h_exponent)`` from
+    the case's h/dx at the coarsest spacing dx_0.
+    """
 
     dx: Mapping[str, tuple[float, ...]] = field(default_factory=dict)
     metrics: tuple[str, ...] = ()
     expected_order: Mapping[str, tuple[float, float, str]] = field(default_factory=dict)
+    h_exponent: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not 0.0 < self.h_exponent <= 1.0:
+            raise CaseError(f"h_exponent must lie in (0, 1], got {self.h_exponent}")
 
 
 @dataclass(frozen=True)

@@ -1,6 +1,7 @@
-"""Convergence studies: a case at several resolutions (h/dx fixed), observed orders and cost.
+"""Convergence studies: a case at several resolutions, observed orders and cost.
 
-``landslide-vv converge CASE --dx D1 D2 D3`` runs each resolution through the harness (cached
+``landslide-vv converge CASE --dx D1 D2 D3`` runs each resolution (at the case's h/dx, or at the
+h/dx that the study's ``h_exponent`` gives there) through the harness (cached
 by input hash), fits the observed order of every convergence metric of the case (least squares
 on log error against log dx, and pairwise orders), and records error, order, wall time,
 particle count and steps in ``converge.json`` beside the runs.
@@ -58,6 +59,7 @@ class ConvergencePlan:
     variant: str
     dxs: tuple[float, ...]  # coarsest first
     requests: tuple[RunRequest, ...]
+    h_exponent: float = 1.0
 
 
 def plan_convergence(
@@ -68,22 +70,62 @@ def plan_convergence(
     runs_dir: Path,
     sets: Mapping[str, str] | None = None,
     variant: str | None = None,
+    h_exponent: float | None = None,
 ) -> ConvergencePlan:
-    """One run per distinct dx, in ``RUNS/<case>/converge-<tier>/<variant tag>/dx=<dx>``."""
+    """One run per distinct dx, in ``RUNS/<case>/converge-<tier>/<variant tag>/dx=<dx>``.
+
+    ``h_exponent`` replaces the study's own (:class:`cases.case.ConvergenceStudy`); such a
+    study goes to a folder of its own, ``<variant tag>,h_exponent=<q>``, and the gate, which
+    judges the declared study, leaves it out.
+    """
     if len(dxs) < 2:
         raise CaseError("a convergence study needs at least two resolutions (--dx D1 D2 ...)")
     if not case.spec.convergence.metrics:
         raise CaseError(f"case {case.name!r} declares no convergence metrics")
     ordered = tuple(sorted({float(d) for d in dxs}, reverse=True))
-    tag = variant_tag(case, case.resolve(tier, variant=variant, sets=sets), tier)
+    base = case.resolve(tier, variant=variant, sets=sets)
+    tag = variant_tag(case, base, tier)
+    declared = case.spec.convergence.h_exponent
+    q = declared if h_exponent is None else float(h_exponent)
+    if not 0.0 < q <= 1.0:
+        raise CaseError(f"h_exponent must lie in (0, 1], got {q:g}")
+    name = tag if (sets or variant) else "default"
     folder = study_dir(runs_dir, case.name, CONVERGE, tier) / (
-        tag if (sets or variant) else "default"
+        name if q == declared else f"{name},h_exponent={q:g}"
     )
     requests = tuple(
-        RunRequest.of(case, tier, folder / f"dx={dx:g}", sets=sets, dx=dx, variant=variant)
+        RunRequest.of(
+            case,
+            tier,
+            folder / f"dx={dx:g}",
+            sets=sets_at(case, base, q, ordered[0], dx, sets),
+            dx=dx,
+            variant=variant,
+        )
         for dx in ordered
     )
-    return ConvergencePlan(folder, tag, ordered, requests)
+    return ConvergencePlan(folder, tag, ordered, requests, q)
+
+
+def sets_at(
+    case: Case,
+    base: Mapping[str, Any],
+    q: float,
+    dx0: float,
+    dx: float,
+    sets: Mapping[str, str] | None,
+) -> Mapping[str, str] | None:
+    """The ``--set`` values of the study's run at ``dx``: ``sets``, plus the h/dx that
+    ``h ~ dx^q`` gives there (:class:`cases.case.ConvergenceStudy`) when h does not follow dx
+    at a fixed ratio (q < 1)."""
+    if q == 1.0:
+        return sets
+    if "h_over_dx" not in base:
+        raise CaseError(
+            f"case {case.name!r} refines h as dx^{q:g} but has no h_over_dx parameter to set"
+        )
+    h_over_dx = float(base["h_over_dx"]) * (dx0 / dx) ** (1.0 - q)
+    return {**(sets or {}), "h_over_dx": f"{h_over_dx:.6g}"}
 
 
 def converge(
@@ -95,9 +137,13 @@ def converge(
     sets: Mapping[str, str] | None = None,
     variant: str | None = None,
     options: RunOptions = DEFAULT_OPTIONS,
+    h_exponent: float | None = None,
 ) -> dict[str, Any]:
-    """Run ``case`` at each dx and return (and write) the study."""
-    plan = plan_convergence(case, dxs, tier=tier, runs_dir=runs_dir, sets=sets, variant=variant)
+    """Run ``case`` at each dx and return (and write) the study (``h_exponent``: as
+    :func:`plan_convergence`)."""
+    plan = plan_convergence(
+        case, dxs, tier=tier, runs_dir=runs_dir, sets=sets, variant=variant, h_exponent=h_exponent
+    )
     runs = execute(plan.requests, options)
     metrics = case.spec.convergence.metrics
     orders = _orders(case, plan.dxs, runs)
@@ -105,10 +151,12 @@ def converge(
         "case": case.name,
         "tier": tier,
         "variant": plan.variant,
-        "h_over_dx": 2.0,
+        "h_over_dx": runs[0]["parameters"].get("h_over_dx", 2.0) if runs else 2.0,
+        "h_exponent": plan.h_exponent,
         "resolutions": [
             {
                 "dx": r["dx"],
+                "h_over_dx": r["parameters"].get("h_over_dx", 2.0),
                 "n_particles": r["n_particles"],
                 "n_steps": r["n_steps"],
                 "wall_s": r["wall_s"],

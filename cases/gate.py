@@ -725,6 +725,8 @@ def convergence_rows(runs_dir: Path | None, tier: str | None) -> list[GateRow]:
         if tier is not None and study.get("tier") != tier:
             continue
         case = CATALOGUE.get(study.get("case"))
+        if case is not None and study.get("h_exponent", 1.0) != case.spec.convergence.h_exponent:
+            continue  # a contrast study (converge --h-exponent), not the declared one
         expected = case.spec.convergence.expected_order if case is not None else {}
         for name, (lo, hi, _why) in expected.items():
             o = study.get("orders", {}).get(name)

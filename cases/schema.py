@@ -253,7 +253,9 @@ values are not finite, is NaN and the result's notes say why.
 ``[studies.convergence]``  ``metrics`` (array of metric names), ``[studies.convergence.dx]``
     ``<tier> = [dx, ...]`` (at least two, m) and ``[studies.convergence.expected_order.<metric>]``
     ``min``, ``max``, ``why`` (the derivation) for each metric: the gate fails a study whose
-    order leaves its band, so every studied metric needs one.
+    order leaves its band, so every studied metric needs one. ``h_exponent`` (default 1, in
+    (0, 1]): h grows as dx^h_exponent along the study, from the case's h/dx at the coarsest dx
+    (below 1: more neighbours at finer dx, the joint limit of ``cases.case.ConvergenceStudy``).
 ``[studies.stability]``  ``[studies.stability.accuracy]`` ``metric``, ``bound``, ``what`` (the
     bound splitting stable points into accurate and not), ``[studies.stability.base_sets]``
     (settings of every point), ``[studies.stability.grids.<name>]`` ``<parameter> = [values]``.
@@ -506,6 +508,8 @@ class _Table:
             bound = f" in [{minimum:g}, {maximum:g}]"
         elif minimum is not None:
             bound = f" >= {minimum:g}"
+        elif maximum is not None:
+            bound = f"{bound} and <= {maximum:g}" if bound else f" <= {maximum:g}"
         expected = f"a finite number{bound} ({unit})"
         value = self.raw(name, expected, default)
         if not (_is_number(value) and math.isfinite(value)) or (
@@ -1396,8 +1400,11 @@ def _read_convergence(table: _Table, tiers: Mapping[str, Tier]) -> ConvergenceSt
             raise band.error("max", f"a number > min = {lo:g}", hi)
         expected[name] = (lo, hi, band.text("why"))
         band.close()
+    h_exponent = table.number("h_exponent", "-", 1.0, positive=True, maximum=1.0)
     table.close()
-    return ConvergenceStudy(dx=dx, metrics=tuple(metrics), expected_order=expected)
+    return ConvergenceStudy(
+        dx=dx, metrics=tuple(metrics), expected_order=expected, h_exponent=h_exponent
+    )
 
 
 def _read_stability(table: _Table, defaults: Mapping[str, Any]) -> StabilityStudy:

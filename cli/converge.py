@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from cases.case import CaseError, parse_sets
-from cases.convergence import converge, format_study
+from cases.convergence import converge, format_study, plan_convergence
 from cases.limits import add_limit_arguments, check_run
 from cases.registry import get_case
 from cli.common import add_force_and_quiet, add_runs_folder, add_sets, run_options
@@ -24,6 +24,12 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     )
     p.add_argument("--tier", default="standard")
     p.add_argument("--variant")
+    p.add_argument(
+        "--h-exponent",
+        type=float,
+        help="refine h as dx^Q instead of the study's own Q (1: fixed h/dx; the gate judges "
+        "the declared study only)",
+    )
     add_sets(p)
     add_runs_folder(p)
     add_force_and_quiet(p)
@@ -41,8 +47,17 @@ def run(args: argparse.Namespace) -> int:
             f"tiers: {declared}); give --dx"
         )
     sets = parse_sets(args.set)
-    for dx in dxs:  # every resolution's size before the first one runs
-        check_run(case, case.resolve(args.tier, dx=dx, variant=args.variant, sets=sets))
+    plan = plan_convergence(
+        case,
+        dxs,
+        tier=args.tier,
+        runs_dir=Path(args.runs),
+        sets=sets,
+        variant=args.variant,
+        h_exponent=args.h_exponent,
+    )
+    for request in plan.requests:  # every resolution's size before the first one runs
+        check_run(case, request.params())
     study = converge(
         case,
         dxs,
@@ -51,6 +66,7 @@ def run(args: argparse.Namespace) -> int:
         sets=sets,
         variant=args.variant,
         options=run_options(args),
+        h_exponent=args.h_exponent,
     )
     print(format_study(study))
     return 0

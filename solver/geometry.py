@@ -7,6 +7,7 @@ segments carry outward normals pointing into the fluid. Ghost particles fill the
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -266,6 +267,15 @@ def _row_candidates(
     normal = back * normal
     cand = pos[:, None, :] - layers[None, :, None] * normal[:, None, :]
     return cand.reshape(-1, 2), np.repeat(normal, n_layers, axis=0), step
+
+
+def ghost_layers_for(h_over_dx: float) -> int:
+    """Ghost rows that fill the kernel support ``2h`` behind a wall: ``ceil(2 h/dx)``.
+
+    Fewer rows leave the wall's particles with a truncated kernel, as at a free surface: the
+    default 4 rows are right for h = 2 dx only.
+    """
+    return math.ceil(2.0 * h_over_dx - 1e-9)
 
 
 def build_ghosts(walls: list[Wall], dx: float, n_layers: int = 4) -> GhostLayer:

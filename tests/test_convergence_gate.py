@@ -84,3 +84,43 @@ def test_every_band_can_fail(name: str) -> None:
     """A band is an interval that excludes zero order: a stalled error always fails it."""
     for lo, hi, why in get_case(name).spec.convergence.expected_order.values():
         assert 0.0 < lo - FINEST_PAIR_SLACK < hi and why
+
+
+def test_a_joint_limit_study_grows_h_over_dx_and_fills_the_wall_support(tmp_path: Path) -> None:
+    """h ~ dx^(1/2): h/dx = 2 (dx0/dx)^(1/2), and every run's ghosts fill its kernel support."""
+    from cases.convergence import plan_convergence
+    from solver.geometry import ghost_layers_for
+
+    case = get_case("standing-wave")
+    assert case.spec.convergence.h_exponent == 0.5
+    plan = plan_convergence(case, [0.005, 0.02, 0.01], tier="standard", runs_dir=tmp_path)
+    params = [r.params() for r in plan.requests]
+    assert [p["dx"] for p in params] == [0.02, 0.01, 0.005]
+    assert [p["h_over_dx"] for p in params] == pytest.approx(
+        [2.0, 2.0 * 2**0.5, 4.0], rel=1e-5
+    )  # 6 digits
+    assert plan.folder.name == "default"
+    assert [ghost_layers_for(q) for q in (2.0, 2.0 * 2**0.5, 4.0)] == [4, 6, 8]
+    scene = case.build({**params[1], "dx": 0.02})
+    pt = scene.particles
+    ghost_y = pt.y[pt.kind != 0]
+    # the deepest ghost row sits within dx of 2h below the bed (h = 2.83 dx: 6 rows)
+    assert -ghost_y.min() == pytest.approx(5.5 * 0.02, abs=1e-9)
+    # the fixed-h/dx contrast goes to its own folder, and every run keeps the case's h/dx
+    fixed = plan_convergence(case, [0.02, 0.01], tier="standard", runs_dir=tmp_path, h_exponent=1)
+    assert fixed.folder.name == "default,h_exponent=1"
+    assert {r.params()["h_over_dx"] for r in fixed.requests} == {2.0}
+    with pytest.raises(Exception, match=r"h_exponent must lie in \(0, 1\]"):
+        plan_convergence(case, [0.02, 0.01], tier="standard", runs_dir=tmp_path, h_exponent=0)
+
+
+def test_the_gate_judges_the_declared_study_only(tmp_path: Path) -> None:
+    runs = tmp_path / "runs"
+    stalled = _study("standing-wave", [6.7e-3, 5.2e-3, 5.1e-3])
+    _write(runs, {**stalled, "h_exponent": 1.0})  # a contrast study at fixed h/dx
+    assert convergence_rows(runs, "standard") == []
+    (runs / "standing-wave" / "converge-standard" / "default" / "converge.json").write_text(
+        json.dumps({**stalled, "h_exponent": 0.5})
+    )
+    (row,) = convergence_rows(runs, "standard")
+    assert not row.ok

@@ -693,6 +693,7 @@ def test_a_case_file_declares_the_studies_a_python_case_does():
         }
     )
     assert study.expected_order["p_relerr_mean_P_oil"][:2] == (1.0, 2.5)
+    assert study.h_exponent == 1.0  # h/dx fixed unless the file says otherwise
     # a file without [studies] declares none
     assert load_case_file(BLOCK_TANK_FILE).spec.convergence.metrics == ()
     # the plain tank declares its own (docs/error-budget.md)
@@ -715,6 +716,7 @@ def test_a_case_file_declares_the_studies_a_python_case_does():
             '[studies.stability.grids.c]\nc1 = ["10"]\n\n[studies.convergence]',
             "unknown parameter 'c1'",
         ),
+        ("[studies.convergence]", "[studies.convergence]\nh_exponent = 1.5", r"> 0 and <= 1"),
     ],
 )
 def test_a_malformed_study_is_refused_naming_the_key(tmp_path, old, new, message):
@@ -872,8 +874,6 @@ def test_the_contiguous_front_leaves_out_a_detached_particle():
     assert contiguous_front(x, +1, gap=0.05) == 0.03
     assert contiguous_front(x, -1, gap=0.05) == 0.0
     assert contiguous_front(x, +1, gap=0.5) == 0.2
-
-
 
 
 def test_water_around_a_body_starts_in_its_exact_hydrostatic_state_and_stays(tmp_path):

@@ -1,12 +1,14 @@
 """Each physics term against a hand-computable case (docs/physics.md §1.4-1.6, §2.2)."""
 
+import math
+
 import numpy as np
 import pytest
 
 from solver.config import ConfigError, Numerics, Physics
 from solver.eos import pressure, pressure_array
 from solver.integrator import RK4Integrator, time_step
-from solver.kernels import dw_over_r
+from solver.kernels import dw_array, dw_over_r
 from solver.momentum import harmonic_viscosity, pressure_pair, viscous_pair
 from solver.particles import KIND_FLUID, KIND_GHOST, make_particles
 from solver.renormalisation import guarded_inverse, min_eigenvalue
@@ -219,6 +221,20 @@ def test_viscous_regularisation_biases_the_laplacian_at_every_resolution(h_over_
         bias[eps] = total - 1.0
     assert bias[0.01] == pytest.approx(-0.015, abs=0.002)
     assert abs(bias[1e-4]) < 0.003
+
+
+def test_the_lattice_quadrature_of_the_gradient_falls_steeply_with_h_over_dx():
+    """The first moment -sum x dW/dx V (exact 1) of the kernel on the square lattice: its
+    error, 8.0e-4 at h/dx = 2 and 4.5e-6 at h/dx = 4, is what the standing wave's joint-limit
+    band derives its maximum from ((dx/h)^7.5, cases/catalogue/standing_wave)."""
+    err = {}
+    for h_over_dx in (2.0, 4.0):
+        rx, ry, h, vol = _lattice(h_over_dx)
+        r = np.hypot(rx, ry)
+        err[h_over_dx] = -np.sum(rx * rx * dw_array(r, h) / r) * vol - 1.0
+    assert err[2.0] == pytest.approx(-8.0e-4, rel=0.02)
+    assert err[4.0] == pytest.approx(-4.5e-6, rel=0.02)
+    assert math.log(err[2.0] / err[4.0]) / math.log(2.0) == pytest.approx(7.5, abs=0.05)
 
 
 def test_corrected_divergence_and_pressure_are_exact_on_a_strained_lattice():

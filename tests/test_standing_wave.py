@@ -25,6 +25,8 @@ def test_smoke_wave_frequency_and_gauge(tmp_path):
     assert m["omega_relerr"] < 0.05
     # the amplitude neither blows up nor dies within two periods (measured ratio 1.02)
     assert 0.8 < m["amplitude_ratio_last_first"] < 1.2
+    # the mode's Lagrangian amplitude gives the frequency too, within the same 5 % bound
+    assert m["omega_relerr_mode"] < 0.05
 
 
 def test_damped_cosine_fit_recovers_frequency_decay_and_offset_at_any_phase():
@@ -40,3 +42,10 @@ def test_damped_cosine_fit_recovers_frequency_decay_and_offset_at_any_phase():
     # a signal starting at its zero crossing (the velocity start) is fitted as well
     s = 0.007 * np.sin(5.34 * t)
     assert fit_damped_cosine(t, s, 5.3)["omega"] == pytest.approx(5.34, rel=1e-8)
+    # a mean that drifts by 1 mm over the record (the mode amplitude's settling): the fit with
+    # the drift recovers omega and the drift; the fit without it is off by more than 1e-3
+    s = 0.004 * np.cos(5.34 * t + 0.3) - 2.5e-4 * t
+    fit = fit_damped_cosine(t, s, 5.3, drift=True)
+    assert fit["omega"] == pytest.approx(5.34, rel=1e-8)
+    assert fit["drift"] == pytest.approx(-2.5e-4, rel=1e-6)
+    assert abs(fit_damped_cosine(t, s, 5.3)["omega"] / 5.34 - 1.0) > 1e-3

@@ -32,9 +32,9 @@ from cases.case import (
     Tier,
     numerics_from,
 )
-from cases.probes import WaveGauges, sample_times
+from cases.probes import ModeAmplitude, WaveGauges, sample_times
 from solver.config import Phase, Physics
-from solver.geometry import Wall, build_ghosts, lattice_points
+from solver.geometry import Wall, build_ghosts, ghost_layers_for, lattice_points
 from solver.particles import make_particles
 from solver.simulation import Observer, RunSummary, Scene
 
@@ -50,34 +50,34 @@ def zero_crossing_frequency(t: np.ndarray, s: np.ndarray) -> float:
     return math.pi / float(np.mean(np.diff(tc)))
 
 
-def fit_damped_cosine(t: np.ndarray, s: np.ndarray, omega_guess: float) -> dict[str, float]:
-    """Least-squares fit of ``A e^{-gamma t} cos(omega t + phi) + c`` to a gauge signal.
+def fit_damped_cosine(
+    t: np.ndarray, s: np.ndarray, omega_guess: float, *, drift: bool = False
+) -> dict[str, float]:
+    """Least-squares fit of ``A e^{-gamma t} cos(omega t + phi) + c (+ c1 t)`` to a signal.
 
     Unlike the spacing of zero crossings, the fit uses every sample and takes the mean offset
     ``c`` (the settled surface) apart from the oscillation, so an offset does not bias omega.
+    With ``drift`` the offset may also move linearly in time (``c1``, key ``drift``): over a
+    few periods a slow drift left out of the model is read partly as a change of frequency.
     NaN entries when the fit does not converge.
     """
     ok = np.isfinite(s)
     t, s = t[ok], s[ok]
-    nan = {"omega": math.nan, "gamma": math.nan, "amplitude": math.nan, "offset": math.nan}
+    keys = ("omega", "gamma", "amplitude", "offset", "drift")
+    nan = dict.fromkeys(keys, math.nan)
     if len(t) < 8 or not np.ptp(s) > 0.0:
         return nan
 
-    def model(tt: np.ndarray, a: float, g: float, w: float, ph: float, c: float) -> np.ndarray:
-        return a * np.exp(-g * tt) * np.cos(w * tt + ph) + c
+    def model(tt: np.ndarray, a: float, g: float, w: float, ph: float, *c: float) -> np.ndarray:
+        return a * np.exp(-g * tt) * np.cos(w * tt + ph) + c[0] + (c[1] * tt if drift else 0.0)
 
     # the start may be at any phase of the oscillation: start from four phases, keep the best
     best, best_cost = None, math.inf
     half_range = 0.5 * float(np.ptp(s))
     for phase in (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi):
+        start = [half_range, 0.0, omega_guess, phase, float(np.mean(s))] + [0.0] * drift
         try:
-            p, _ = curve_fit(
-                model,
-                t,
-                s,
-                p0=[half_range, 0.0, omega_guess, phase, float(np.mean(s))],
-                maxfev=20000,
-            )
+            p, _ = curve_fit(model, t, s, p0=start, maxfev=20000)
         except RuntimeError:
             continue
         cost = float(np.sum((model(t, *p) - s) ** 2))
@@ -85,10 +85,14 @@ def fit_damped_cosine(t: np.ndarray, s: np.ndarray, omega_guess: float) -> dict[
             best, best_cost = p, cost
     if best is None:
         return nan
-    a, g, w, _, c = (float(v) for v in best)
-    if a < 0.0:
-        a = -a
-    return {"omega": abs(w), "gamma": g, "amplitude": a, "offset": c}
+    a, g, w, _, c = (float(v) for v in best[:5])
+    return {
+        "omega": abs(w),
+        "gamma": g,
+        "amplitude": abs(a),
+        "offset": c,
+        "drift": float(best[5]) if drift else 0.0,
+    }
 
 
 def peak_decay_rate(t: np.ndarray, s: np.ndarray, omega: float) -> tuple[float, float]:
@@ -118,19 +122,32 @@ class StandingWave(Case):
         "standard": Tier(0.01, 4.0, "dx = 0.01 m, three periods"),
         "paper": Tier(0.005, 4.0, "dx = 0.005 m"),
     }
-    # Against the model's own linear theory (weak compressibility included: -4.0e-4 at c0 =
-    # 22 m/s) and with the frequency fitted to the whole gauge record, what is left is the
-    # discretisation: the free surface of a truncated kernel sits O(dx) from the last particle
-    # row, so at least first order is expected. Measured 0.62 / 0.67 / 0.52 % at dx 0.04 /
-    # 0.02 / 0.01 m: a floor near 0.5 % not yet explained (it grows with c0 and with a smaller
-    # delta, and the amplitude grows slowly), so this study fails its band until it is found.
-    # dx = 0.04 m is left out: the 10 mm amplitude is a quarter spacing and the surface
-    # detection reads 27 mm at t = 0.
+    # The frequency of the first mode, fitted to its Lagrangian amplitude (no surface
+    # detection), against the model's own linear theory (weak compressibility included:
+    # -4.0e-4 at c0 = 22 m/s; finite amplitude, Tadjbakhsh & Keller: about -1e-4). At a fixed
+    # h/dx = 2 the error stalls near +0.5 % at every dx (gauge fit 0.67 / 0.52 / 0.51 % at dx
+    # 0.02 / 0.01 / 0.005 m): a property of the h = 2 dx neighbourhood, not of dx, since at
+    # dx = 0.02 m it is +1.3 / +0.85 / +0.03 % at h/dx = 1.5 / 2 / 2.5 (docs/error-budget.md).
+    # So the study takes the joint limit, h ~ dx^(1/2) (h/dx 2, 2.83, 4), in which SPH
+    # converges (Quinlan, Basa & Lastiwka 2006; Colagrossi et al. 2013 find the same for the
+    # damping of standing waves). Band: the kernel's smoothing error O(h^2) is O(dx) there
+    # (order 1, the minimum); the neighbour-count error falls as the lattice quadrature of the
+    # kernel's moments, 8.0e-4 at h/dx = 2 and 4.5e-6 at h/dx = 4 (Wendland C2 on the square
+    # lattice), i.e. as (dx/h)^7.5 and so as dx^3.7 here (the maximum, rounded up to 4).
+    # dx = 0.04 m is left out: the 10 mm amplitude is a quarter spacing.
     spec = CaseSpec(
         convergence=ConvergenceStudy(
             dx={"standard": (0.02, 0.01, 0.005), "paper": (0.01, 0.005, 0.0025)},
-            metrics=("omega_relerr_model",),
-            expected_order={"omega_relerr_model": (1.0, 2.0, "O(dx) free surface of the kernel")},
+            metrics=("omega_relerr_mode",),
+            expected_order={
+                "omega_relerr_mode": (
+                    1.0,
+                    4.0,
+                    "h ~ dx^(1/2): O(h^2) smoothing is O(dx); the quadrature error of the "
+                    "kernel's moments, (dx/h)^7.5, is O(dx^3.7)",
+                )
+            },
+            h_exponent=0.5,
         ),
         # Accuracy bound: 2.3 % frequency error with the paper's settings (smoke tier), about
         # twice that.
@@ -155,6 +172,7 @@ class StandingWave(Case):
             "eta": 1e-3,
             "c0": 22.0,
             "cfl": 1.25,
+            "h_over_dx": 2.0,
             "viscous_integrator": "explicit",
             "delta": 0.1,
             "density_diffusion": "incremental",
@@ -187,7 +205,8 @@ class StandingWave(Case):
         k = self._k(params)
         top = d + 0.2 * d
         walls = [Wall(np.array([[0.0, top], [0.0, 0.0], [L, 0.0], [L, top]]))]
-        ghosts = build_ghosts(walls, dx)
+        layers = ghost_layers_for(params["h_over_dx"])
+        ghosts = build_ghosts(walls, dx, n_layers=layers)
         # Still-water lattice stretched column by column to the displaced surface: a surface
         # displacement below dx cannot be drawn by whole rows, a stretch can.
         pts = lattice_points(np.array([[0, 0], [L, 0], [L, d], [0, d]]), dx, walls)
@@ -224,7 +243,7 @@ class StandingWave(Case):
             pt.v[fluid] = amp * np.cos(k * x) * np.sinh(k * y)
         physics = Physics(density_diffusion=params["density_diffusion"], gravity_m_s2=(0.0, -g))
         numerics = numerics_from(params)
-        m = 6 * dx
+        m = (layers + 2) * dx
         return Scene(
             pt,
             physics,
@@ -238,14 +257,16 @@ class StandingWave(Case):
     def observers(self, params: Mapping[str, Any], scene: Scene) -> list[Observer]:
         L, d, a = params["length"], params["depth"], params["amplitude"]
         gauges = {"G_quarter": 0.25 * L, "G_three_quarter": 0.75 * L}
+        times = sample_times(params["t_end"], params["output_dt"])
         return [
             WaveGauges(
                 gauges,
-                sample_times(params["t_end"], params["output_dt"]),
+                times,
                 d,
                 (d - 5 * a - 4 * params["dx"], d + 5 * a + 4 * params["dx"]),
                 params["dx"] / 20,
-            )
+            ),
+            ModeAmplitude(self._k(params), times),
         ]
 
     def evaluate(
@@ -255,7 +276,7 @@ class StandingWave(Case):
         observers: list[Observer],
         summary: RunSummary,
     ) -> CaseOutput:
-        (gauges,) = observers
+        gauges, mode = observers
         frame = gauges.frame()
         k = self._k(params)
         omega_th = float(standing_wave_frequency(k, params["depth"], params["gravity"]))
@@ -283,11 +304,26 @@ class StandingWave(Case):
         metrics["decay_rate_per_s"] = rate
         metrics["amplitude_ratio_last_first"] = ratio
         metrics["eta_initial_m"] = float(sig[0]) if len(sig) else math.nan
+        # The same fit to the mode's Lagrangian amplitude, the cos(kx)-weighted mean vertical
+        # displacement of every particle: no surface detection (whose reading on a sloping
+        # surface adds a 2 omega signal of the same sign at both gauges, a bias of the fitted
+        # omega of up to 2e-3 over these few periods) and no other mode of the tank. Its mean
+        # drifts slowly as the particles settle (by 0.2-1 mm over 4 s), so the fit takes a
+        # linear drift: without it the frequency at dx = 0.01 m, h/dx = 2.83 reads 6.4e-3
+        # off instead of 7.4e-4 (residual 268 um instead of 37 um).
+        modal = mode.frame()
+        fit_mode = fit_damped_cosine(
+            modal["t_s"].to_numpy(), modal["mode_amplitude_m"].to_numpy(), omega_th, drift=True
+        )
+        metrics["omega_mode_fit_rad_s"] = fit_mode["omega"]
+        metrics["omega_relerr_mode"] = abs(fit_mode["omega"] / omega_model - 1.0)
+        metrics["decay_rate_mode_per_s"] = fit_mode["gamma"]
+        metrics["mode_drift_m_s"] = fit_mode["drift"]
         if summary.history:
             e = [h["kinetic_j_m"] + h["potential_j_m"] for h in summary.history]
             metrics["mechanical_energy_change_j_m"] = e[-1] - e[0]
         return CaseOutput(
             metrics=metrics,
-            tables={"gauges": frame},
+            tables={"gauges": frame, "mode": modal},
             reference={"kind": "linear standing-wave theory (SPEC §6.9)", "omega_rad_s": omega_th},
         )
