@@ -144,6 +144,13 @@ def converge(
     plan = plan_convergence(
         case, dxs, tier=tier, runs_dir=runs_dir, sets=sets, variant=variant, h_exponent=h_exponent
     )
+    return run_study(case, plan, tier=tier, options=options)
+
+
+def run_study(
+    case: Case, plan: ConvergencePlan, *, tier: str, options: RunOptions = DEFAULT_OPTIONS
+) -> dict[str, Any]:
+    """Run the study ``plan`` of ``case`` and return (and write) its ``converge.json``."""
     runs = execute(plan.requests, options)
     metrics = case.spec.convergence.metrics
     orders = _orders(case, plan.dxs, runs)

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from cases.case import CaseError, parse_sets
-from cases.convergence import converge, format_study, plan_convergence
+from cases.convergence import format_study, plan_convergence, run_study
 from cases.limits import add_limit_arguments, check_run
 from cases.registry import get_case
 from cli.common import add_force_and_quiet, add_runs_folder, add_sets, run_options
@@ -58,15 +58,6 @@ def run(args: argparse.Namespace) -> int:
     )
     for request in plan.requests:  # every resolution's size before the first one runs
         check_run(case, request.params())
-    study = converge(
-        case,
-        dxs,
-        tier=args.tier,
-        runs_dir=Path(args.runs),
-        sets=sets,
-        variant=args.variant,
-        options=run_options(args),
-        h_exponent=args.h_exponent,
-    )
+    study = run_study(case, plan, tier=args.tier, options=run_options(args))
     print(format_study(study))
     return 0

@@ -67,14 +67,17 @@ def section(runs_dir: Path) -> str:
         )
     parts = []
     for st in studies:
+        q = st.get("h_exponent", 1.0)
+        scaling = "h/dx fixed" if q == 1.0 else f"h ~ dx^{q:g} (joint limit)"
         parts.append(
             f"<h3>{html.escape(st['case'])} [{html.escape(st['tier'])}] "
-            f"{html.escape(st['variant'])}</h3>"
+            f"{html.escape(st['variant'])}, {html.escape(scaling)}</h3>"
         )
         parts.append(_figure(st))
         rows = [
             {
                 "dx": r["dx"],
+                "h/dx": r.get("h_over_dx", st.get("h_over_dx", 2.0)),
                 "particles": r["n_particles"],
                 "steps": r["n_steps"],
                 "wall s": r["wall_s"],
