@@ -269,7 +269,7 @@ class SceneAssembler:
         """The scene: region particles (less those a body covers), bodies, ghosts, walls."""
         spec, dx = self.definition, params["dx"]
         walls = list(spec.walls.values())
-        ghosts = build_ghosts(walls, dx)
+        ghosts = build_ghosts(walls, dx, params["h_over_dx"])
         bodies = self.bodies(params)
         self._check_bodies(bodies, dx)
         pts, owner = self._lattice(dx, walls)

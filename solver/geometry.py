@@ -1,8 +1,9 @@
 """Walls as polylines, ghost (dummy) layers inside them, and lattice filling (SPEC §2.1).
 
 A wall is a polyline with the fluid on its left (walk it with the fluid on your left hand). Its
-segments carry outward normals pointing into the fluid. Ghost particles fill the solid side up to
-``n_layers`` spacings deep; the signed distance (positive on the fluid side) decides what is solid.
+segments carry outward normals pointing into the fluid. Ghost particles fill the solid side as
+deep as the kernel support (``ceil(2 h/dx)`` spacings); the signed distance (positive on the
+fluid side) decides what is solid.
 """
 
 from __future__ import annotations
@@ -278,12 +279,13 @@ def ghost_layers_for(h_over_dx: float) -> int:
     return math.ceil(2.0 * h_over_dx - 1e-9)
 
 
-def build_ghosts(walls: list[Wall], dx: float, n_layers: int = 4) -> GhostLayer:
+def build_ghosts(walls: list[Wall], dx: float, h_over_dx: float = 2.0) -> GhostLayer:
     """Ghost particles behind every wall (SPEC §2.1 steps 1-3).
 
     Each run of segments between corners (:func:`smooth_runs`; a straight wall's segments are
     runs of one) gets the rows of :func:`_row_candidates`. Candidates must lie on the solid side
-    and within ``n_layers dx`` of the wall; longer runs go first and a candidate closer than
+    and within ``ghost_layers_for(h_over_dx)`` spacings of the wall, so that they fill the
+    kernel support; longer runs go first and a candidate closer than
     0.6 dx to an accepted ghost is dropped (merges overlaps at concave corners). Laying a sampled
     curve's rows along its arc length, not segment by segment, keeps them even where the
     segments are shorter than a spacing: there the per-segment rows, each run on past its ends,
@@ -291,6 +293,7 @@ def build_ghosts(walls: list[Wall], dx: float, n_layers: int = 4) -> GhostLayer:
     """
     if not dx > 0.0:
         raise ConfigError(f"dx must be > 0, got {dx}")
+    n_layers = ghost_layers_for(h_over_dx)
     seg = segment_table(walls)
     if len(seg) == 0:
         return GhostLayer(np.zeros((0, 2)), np.zeros((0, 2)), np.zeros(0))

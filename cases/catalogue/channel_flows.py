@@ -32,7 +32,7 @@ from cases.case import (
 from cases.metrics import error_norms
 from cases.probes import Snapshots
 from solver.config import Phase, Physics
-from solver.geometry import Wall, build_ghosts, ghost_layers_for, lattice_points
+from solver.geometry import Wall, build_ghosts, lattice_points
 from solver.particles import KIND_GHOST
 from solver.rigid_coupling import make_particles_with_bodies
 from solver.simulation import Observer, RunSummary, Scene
@@ -124,7 +124,7 @@ class ChannelFlow(Case):
     def build(self, params: Mapping[str, Any]) -> Scene:
         dx, L, lx = params["dx"], params["L"], params["length_x"]
         walls = [Wall(np.array([[0.0, 0.0], [lx, 0.0]])), Wall(np.array([[lx, L], [0.0, L]]))]
-        ghosts = build_ghosts(walls, dx, n_layers=ghost_layers_for(params["h_over_dx"]))
+        ghosts = build_ghosts(walls, dx, params["h_over_dx"])
         pts = lattice_points(np.array([[0, 0], [lx, 0], [lx, L], [0, L]]), dx, walls)
         phase = (pts[:, 1] >= params["interface"]).astype(int)
         rho0 = np.array([params["rho_lower"], params["rho_upper"]])

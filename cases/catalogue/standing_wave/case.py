@@ -205,8 +205,7 @@ class StandingWave(Case):
         k = self._k(params)
         top = d + 0.2 * d
         walls = [Wall(np.array([[0.0, top], [0.0, 0.0], [L, 0.0], [L, top]]))]
-        layers = ghost_layers_for(params["h_over_dx"])
-        ghosts = build_ghosts(walls, dx, n_layers=layers)
+        ghosts = build_ghosts(walls, dx, params["h_over_dx"])
         # Still-water lattice stretched column by column to the displaced surface: a surface
         # displacement below dx cannot be drawn by whole rows, a stretch can.
         pts = lattice_points(np.array([[0, 0], [L, 0], [L, d], [0, d]]), dx, walls)
@@ -243,7 +242,7 @@ class StandingWave(Case):
             pt.v[fluid] = amp * np.cos(k * x) * np.sinh(k * y)
         physics = Physics(density_diffusion=params["density_diffusion"], gravity_m_s2=(0.0, -g))
         numerics = numerics_from(params)
-        m = (layers + 2) * dx
+        m = (ghost_layers_for(params["h_over_dx"]) + 2) * dx
         return Scene(
             pt,
             physics,
