@@ -196,3 +196,45 @@ def test_criteria_hold_the_band_of_the_provenance_numbers(case) -> None:
         ), law
         # the secondary quotations are marked as such in both places
         assert law.verified == (not any(author in r and "secondary" in r for r in rows)), law
+
+
+def _report_run(tmp_path, a: float, runout: float, **params: object) -> dict:
+    lo, hi = band(a)
+    return {
+        "_dir": str(tmp_path),
+        "dx": 0.0025,
+        "status": "ok",
+        "wall_s": 1.0,
+        "files": {},
+        "parameters": {"aspect_ratio": a, "eta_max": 1.0e3, **params},
+        "metrics": {
+            "runout_norm": runout,
+            "runout_band_lo": lo,
+            "runout_band_hi": hi,
+            "runout_band_inside": band_verdict(runout, a),
+            "runout_at_end_wall": 0.0,
+        },
+    }
+
+
+def test_the_report_draws_every_floor_treatment_against_the_laws(tmp_path) -> None:
+    from cases.catalogue.granular_column_collapse.report import _floor, _floor_styles, section
+
+    runs = [
+        _report_run(tmp_path, 0.5, 2.7, viscous_wall="free_slip"),
+        _report_run(tmp_path, 0.5, 0.98, viscous_wall="no_slip"),
+        _report_run(tmp_path, 0.5, 0.8, friction_method="traction", mu_w=0.38),
+        _report_run(tmp_path, 1.0, 1.9, friction_method="traction", mu_w=0.005),
+    ]
+    floors = [_floor(r) for r in runs]
+    assert floors[:2] == ["free_slip", "no_slip"]
+    # the traction runs are their own series, one per mu_w, never the momentum method's
+    assert floors[2] == "traction, mu_w = 0.38, free_slip" and floors[3] != floors[2]
+    styles = _floor_styles(runs)
+    assert set(floors) <= set(styles)
+    assert len({(m, c) for m, c, _ in styles.values()}) == len(styles)
+    text = section(runs)
+    assert text.count("<svg") == 1  # the run-out figure (no profile tables here)
+    for floor in floors:
+        assert floor in text
+    assert text.count(">inside<") == 1 and text.count(">outside<") == 3

@@ -21,10 +21,27 @@ FLOORS = {
     "free_slip": ("o", "C0", "free-slip floor + friction boundary (default)"),
     "no_slip": ("s", "C3", "no-slip floor"),
 }
+# the Coulomb-capped wall traction (solver.friction), one series per wall friction mu_w
+TRACTION_STYLES = (("^", "C2"), ("v", "C4"), ("D", "C1"))
 
 
 def _floor(run: dict[str, Any]) -> str:
-    return str(run.get("parameters", {}).get("viscous_wall", "free_slip"))
+    """The floor treatment: the viscous wall, or the wall traction with its mu_w."""
+    p = run.get("parameters", {})
+    wall = str(p.get("viscous_wall", "free_slip"))
+    if p.get("friction_method", "momentum") == "traction":
+        return f"traction, mu_w = {number(p.get('mu_w')):.3g}, {wall}"
+    return wall
+
+
+def _floor_styles(runs: list[dict[str, Any]]) -> dict[str, tuple[str, str, str]]:
+    """Marker, colour and legend label of every floor treatment among the runs."""
+    styles = dict(FLOORS)
+    traction = sorted({_floor(r) for r in runs} - set(FLOORS))
+    for k, floor in enumerate(traction):
+        marker, colour = TRACTION_STYLES[k % len(TRACTION_STYLES)]
+        styles[floor] = (marker, colour, f"Coulomb wall {floor}")
+    return styles
 
 
 def _runout_figure(runs: list[dict[str, Any]]) -> str:
@@ -54,7 +71,7 @@ def _runout_figure(runs: list[dict[str, Any]]) -> str:
             lw=0.8,
             label=f"slope a^{exponent:g} (Balmforth & Kerswell, {name}; shape only)",
         )
-    for floor, (marker, colour, label) in FLOORS.items():
+    for floor, (marker, colour, label) in _floor_styles(runs).items():
         pts = [
             r
             for r in runs
@@ -87,14 +104,15 @@ def _profiles_figure(runs: list[dict[str, Any]]) -> str:
             continue
         last = [c for c in prof.columns if c.startswith("y_t")][-1]
         l0 = number(run["metrics"].get("column_length_m"))
-        ls = "-" if _floor(run) == "free_slip" else "--"
+        floor = _floor(run)
+        ls = {"free_slip": "-", "no_slip": "--"}.get(floor, ":")
         ax.plot(
             prof["x_m"] / l0,
             prof[last] / l0,
             ls,
             color=f"C{k % 10}",
             lw=0.9,
-            label=f"a = {run['parameters']['aspect_ratio']:g}, {_floor(run)}",
+            label=f"a = {run['parameters']['aspect_ratio']:g}, {floor}",
         )
         drawn = True
     if not drawn:
@@ -103,7 +121,10 @@ def _profiles_figure(runs: list[dict[str, Any]]) -> str:
     ax.set_xlabel("x / L0")
     ax.set_ylabel("y / L0")
     ax.legend(fontsize=5.5, ncol=2)
-    ax.set_title("Final deposits (solid: free-slip floor, dashed: no-slip)", fontsize=8)
+    ax.set_title(
+        "Final deposits (solid: free-slip floor, dashed: no-slip, dotted: wall traction)",
+        fontsize=8,
+    )
     return svg(fig)
 
 
