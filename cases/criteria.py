@@ -341,7 +341,10 @@ EXPECTED_FAILURES: tuple[ExpectedFailure, ...] = (
             "pressure feels almost no basal friction (SPEC §2.5, §6.8): it slides as a plug "
             "until the end wall (measured at the standard tier, dx = 2.5 mm: run-out 2.69, "
             "5.38, 10.8, 17.3, 27.5 at a = 0.5, 1, 2, 4, 8, every front at the end wall); the "
-            "plug striking the end wall at a = 4 raised the density deviation to 3.6 %",
+            "plug striking the end wall at a = 4 raised the density deviation to 3.6 %; the "
+            "Coulomb wall traction (friction_method = traction) does not reach the band either: "
+            "2.68 at mu_w = 0.005 (at the end wall), 2.27, 5.36, 9.16, 9.81 at a = 0.5, 1, 2, 4 "
+            "with mu_w = mu1 (docs/physics.md §2.5)",
         )
         for pattern in ("aspect_ratio=?.?", "default")
     ),
@@ -357,7 +360,7 @@ EXPECTED_FAILURES: tuple[ExpectedFailure, ...] = (
             "stress of a layer that thin does not stop it (SPEC §6.8)",
         )
         for a, runout, high in (
-            ("0.5", "0.98", "0.90"),
+            ("0.5", "0.97", "0.90"),
             ("1.0", "1.85", "1.80"),
             ("4.0", "5.88", "5.80"),
             ("8.0", "9.47", "9.20"),

@@ -7,9 +7,11 @@ same number of particles: H0 = sqrt(A a), L0 = sqrt(A / a). The material and num
 of the dry granular slide (tajnesaei-dry: mu(I) with the same mu1, mu2, I0, grain size and bulk
 density, no water phase, pore pressure or LES) and its default floor treatment: free-slip ghosts
 with the momentum-method friction boundary (SPEC §2.5, §6.8); the ``no-slip-floor`` variant puts
-the mu(I) stress on the floor instead. The references are the published run-out laws of 2-D
-collapses (``scaling_laws.py``, ``PROVENANCE.md``), and for small a the undisturbed top: the
-final height at the wall is H0.
+the mu(I) stress on the floor instead. The Coulomb wall traction (``--set
+friction_method=traction``) was measured and left off: with mu_w = mu1 (a = 0.5-4) and mu2
+(a = 0.5) it runs further than the no-slip floor, itself beyond the band (docs/physics.md
+§2.5). The references are the published run-out laws of 2-D collapses (``scaling_laws.py``,
+``PROVENANCE.md``), and for small a the undisturbed top: the final height at the wall is H0.
 """
 
 from __future__ import annotations
