@@ -343,8 +343,8 @@ EXPECTED_FAILURES: tuple[ExpectedFailure, ...] = (
             "5.38, 10.8, 17.3, 27.5 at a = 0.5, 1, 2, 4, 8, every front at the end wall); the "
             "plug striking the end wall at a = 4 raised the density deviation to 3.6 %; the "
             "Coulomb wall traction (friction_method = traction) does not reach the band either: "
-            "2.68 at mu_w = 0.005 (at the end wall), 2.27, 5.36, 9.16, 9.81 at a = 0.5, 1, 2, 4 "
-            "with mu_w = mu1 (docs/physics.md §2.5)",
+            "2.68, 5.38, 10.8, 17.3 at a = 0.5, 1, 2, 4 with mu_w = 0.005 (every front at the end "
+            "wall), 2.27, 5.36, 9.16, 9.81 with mu_w = mu1 (docs/physics.md §2.5)",
         )
         for pattern in ("aspect_ratio=?.?", "default")
     ),
@@ -357,7 +357,9 @@ EXPECTED_FAILURES: tuple[ExpectedFailure, ...] = (
             "published band (measured at the standard tier, dx = 2.5 mm, eta_max = 1e3 Pa s: "
             f"{runout} against a band up to {high}), while 9-18 % of the grains slide on "
             "ahead as a detached sheet one or two rows thick, still moving at t_end: the basal "
-            "stress of a layer that thin does not stop it (SPEC §6.8)",
+            "stress of a layer that thin does not stop it (SPEC §6.8); at dx = 2 mm the run-out "
+            "is 0.96 at a = 0.5 and 1.77 (inside) at a = 1, sheets still moving "
+            "(docs/physics.md §2.5)",
         )
         for a, runout, high in (
             ("0.5", "0.97", "0.90"),
