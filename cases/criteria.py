@@ -358,7 +358,7 @@ EXPECTED_FAILURES: tuple[ExpectedFailure, ...] = (
             f"{runout} against a band up to {high}), while 9-18 % of the grains slide on "
             "ahead as a detached sheet one or two rows thick, still moving at t_end: the basal "
             "stress of a layer that thin does not stop it (SPEC §6.8); at dx = 2 mm the run-out "
-            "is 0.96 at a = 0.5 and 1.77 (inside) at a = 1, sheets still moving "
+            "is 0.96, 1.77 (inside), 6.25 at a = 0.5, 1, 4, sheets still moving "
             "(docs/physics.md §2.5)",
         )
         for a, runout, high in (
