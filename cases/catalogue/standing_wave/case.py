@@ -127,7 +127,8 @@ class StandingWave(Case):
     # -4.0e-4 at c0 = 22 m/s; finite amplitude, Tadjbakhsh & Keller: about -1e-4). At a fixed
     # h/dx = 2 the error stalls near +0.5 % at every dx (gauge fit 0.67 / 0.52 / 0.51 % at dx
     # 0.02 / 0.01 / 0.005 m): a property of the h = 2 dx neighbourhood, not of dx, since at
-    # dx = 0.02 m it is +1.3 / +0.85 / +0.03 % at h/dx = 1.5 / 2 / 2.5 (docs/error-budget.md).
+    # dx = 0.02 m the antisymmetric gauge pair reads +1.3 / +0.85 / +0.03 % at h/dx = 1.5 / 2 /
+    # 2.5 (docs/error-budget.md).
     # So the study takes the joint limit, h ~ dx^(1/2) (h/dx 2, 2.83, 4), in which SPH
     # converges (Quinlan, Basa & Lastiwka 2006; Colagrossi et al. 2013 find the same for the
     # damping of standing waves). Band: the kernel's smoothing error O(h^2) is O(dx) there
