@@ -75,8 +75,14 @@ class ConvergenceStudy:
     h_exponent: float = 1.0
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.h_exponent <= 1.0:
-            raise CaseError(f"h_exponent must lie in (0, 1], got {self.h_exponent}")
+        check_h_exponent(self.h_exponent)
+
+
+def check_h_exponent(q: float) -> float:
+    """``q`` when it is a usable ``h ~ dx^q`` of a study, (0, 1]; CaseError naming it if not."""
+    if not 0.0 < q <= 1.0:
+        raise CaseError(f"h_exponent must lie in (0, 1], got {q:g}")
+    return q
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from cases.case import Case, CaseError
+from cases.case import Case, CaseError, check_h_exponent
 from cases.executor import execute
 from cases.harness import variant_tag, write_json_atomic
 from cases.metrics import observed_order
@@ -86,9 +86,7 @@ def plan_convergence(
     base = case.resolve(tier, variant=variant, sets=sets)
     tag = variant_tag(case, base, tier)
     declared = case.spec.convergence.h_exponent
-    q = declared if h_exponent is None else float(h_exponent)
-    if not 0.0 < q <= 1.0:
-        raise CaseError(f"h_exponent must lie in (0, 1], got {q:g}")
+    q = declared if h_exponent is None else check_h_exponent(float(h_exponent))
     name = tag if (sets or variant) else "default"
     folder = study_dir(runs_dir, case.name, CONVERGE, tier) / (
         name if q == declared else f"{name},h_exponent={q:g}"
