@@ -3,7 +3,10 @@
 Writes ``reports/bench.json`` with ``particle_stage_updates_per_s`` and ``pair_interactions_per_s``
 keyed by thread count (a contract read by other tools), plus the full-step wall time and the
 wall time per simulated second of the Grilli slide at dx = 8 mm (eta_max = 1e3 Pa s) with the
-explicit and the RKL2 viscous integrator (``grilli_wall_s_per_simulated_s``).
+explicit and the RKL2 viscous integrator (``grilli_wall_s_per_simulated_s``), and the step
+profiles of the Grilli slide and the Heinrich wedge at the standard tier (``step_profiles``,
+:mod:`benchmarks.step_profile`), with the Grilli step cost per fluid particle
+(``grilli_step_us_per_particle``, keyed by thread count).
 
 Each timing is repeated: the rates above come from the fastest repeat (the machine's capacity,
 least disturbed by other work); ``timings`` holds the minimum, median and maximum of every one
@@ -25,6 +28,7 @@ import numba
 import numpy as np
 
 from benchmarks.plain_loop import plain_rates
+from benchmarks.step_profile import print_profile, profile_step
 from benchmarks.workload import WORKLOAD, build, interacting_pairs
 from cases.harness import git_commit, write_json_atomic
 from cases.registry import get_case
@@ -61,6 +65,13 @@ def plain_loop(integ):
         pt.x, pt.y, pt.u, pt.v, pt.rho, pt.vol, wk.p, fluid, nl.start, nl.index, consts, out
     )
 
+
+# (case, --set values, warm-up and profiled window in simulated s) of the step profiles: the
+# Grilli slide with RKL2 (the issue-19 target) and the Heinrich wedge (a rigid body in water)
+PROFILED_STEPS = (
+    ("grilli-submerged", {"viscous_integrator": "rkl2"}, GRILLI_WINDOW_S[0], 0.05),
+    ("heinrich-wedge", {}, 0.1, 0.05),
+)
 
 # repeats of each timing: the stage is timed more often than the step, which costs four stages
 STAGE_REPEATS, STEP_REPEATS = 7, 5
@@ -152,6 +163,13 @@ def main() -> None:
         )
     gain = out["grilli_wall_s_per_simulated_s"]
     print(f"RKL2 speed-up at this dx: {gain['explicit'] / gain['rkl2']:.2f}x")
+    out["step_profiles"] = {}
+    for name, sets, warm_s, window_s in PROFILED_STEPS:
+        prof = profile_step(name, "standard", sets, warm_s, window_s)
+        out["step_profiles"][name] = prof.as_json()
+        print_profile(prof)
+    grilli = out["step_profiles"]["grilli-submerged"]
+    out["grilli_step_us_per_particle"] = {str(grilli["threads"]): grilli["us_per_particle_step"]}
     path = Path(__file__).resolve().parent.parent / "reports" / "bench.json"
     write_json_atomic(path, out)
     append_history(out)

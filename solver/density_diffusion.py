@@ -21,17 +21,23 @@ from .renormalisation import add_moment, guarded_inverse
 
 
 @njit(inline="always", cache=True)
-def includes(mode: int, kind_j: int, phase_i: int, phase_j: int) -> bool:
-    """Whether neighbour j enters the diffusion sums of i for this form."""
-    if kind_j != KIND_FLUID:
-        return mode in (DiffusionForm.INCREMENTAL, DiffusionForm.INCREMENTAL_SAME_PHASE)
-    if mode in (
+def diffusion_sets(mode: int) -> tuple[bool, bool]:
+    """(ghosts take part, fluid neighbours only of the same phase): :func:`includes` as two
+    loop-invariant flags, for pair loops without branches."""
+    ghosts = mode in (DiffusionForm.INCREMENTAL, DiffusionForm.INCREMENTAL_SAME_PHASE)
+    same_phase = mode in (
         DiffusionForm.INCREMENTAL_SAME_PHASE,
         DiffusionForm.MOLTENI_SAME_PHASE,
         DiffusionForm.DELTA_SPH_SAME_PHASE,
-    ):
-        return phase_i == phase_j
-    return True
+    )
+    return ghosts, same_phase
+
+
+@njit(inline="always", cache=True)
+def includes(ghost_form: bool, same_phase_form: bool, fluid_j: bool, same_phase: bool) -> bool:
+    """Whether neighbour j enters the diffusion sums of i, with the form's
+    :func:`diffusion_sets`; written with ``&``/``|`` so that it is a select, not a branch."""
+    return (fluid_j & (same_phase | (same_phase_form ^ True))) | (ghost_form & (fluid_j ^ True))
 
 
 @njit(inline="always", cache=True)
@@ -97,23 +103,24 @@ def diffusion_gradient(
     nstart = nl.start
     nindex = nl.index
     s2 = 4.0 * h * h
+    ghost_form, same_phase_form = diffusion_sets(mode)
     for i in prange(n_owned):
         if kind[i] != KIND_FLUID or not member[i]:
             continue
         fi = field[i]
+        phase_i = phase[i]
         b11 = 0.0
         b12 = 0.0
         b22 = 0.0
         sx = 0.0
         sy = 0.0
+        # no branch in the loop (products with 0/1 instead), so that it vectorises
         for k in range(nstart[i], nstart[i + 1]):
             j = nindex[k]
-            if not (member[j] and includes(mode, kind[j], phase[i], phase[j])):
-                continue
             rx, ry, r2 = separation(x, y, i, j)
-            if r2 >= s2:
-                continue
-            fv = dw_over_r(np.sqrt(r2), h) * vol[j]
+            fluid_j = kind[j] == KIND_FLUID
+            take = includes(ghost_form, same_phase_form, fluid_j, phase_i == phase[j])
+            fv = dw_over_r(np.sqrt(r2), h) * vol[j] * ((r2 < s2) & take & (member[j] != 0))
             b11, b12, b22 = add_moment(b11, b12, b22, rx, ry, fv)
             df = field[j] - fi
             sx += df * rx * fv
@@ -128,7 +135,6 @@ def diffusion_pair(
     df: float, gsum_x: float, gsum_y: float, rx: float, ry: float, fv: float, corrected: bool
 ) -> float:
     """``psi_ij . grad_i W_ij V_j`` (Eq. 11) with ``df = f_j - f_i``, ``gsum = G_i + G_j``."""
-    term = -2.0 * df
-    if corrected:
-        term -= gsum_x * rx + gsum_y * ry
+    # a product, not a branch, so that pair loops vectorise (x - 0.0 is x: the same bits)
+    term = -2.0 * df - corrected * (gsum_x * rx + gsum_y * ry)
     return term * fv

@@ -20,7 +20,7 @@ from numba import njit, prange
 
 from .config import GranularRegime, Phase, Rheology
 from .dilatancy import phi_eq_inertial, tan_psi
-from .kernels import dw_over_r, w
+from .kernels import dw_over_r, separation, w
 from .les import eddy_viscosity
 from .neighbours import Csr
 from .particles import KIND_FLUID, ParticleArrays
@@ -181,6 +181,75 @@ def _granular_viscosity(
     return e, p_eff, eq
 
 
+@njit(inline="always", fastmath=True, cache=True)
+def _velocity_gradient_sums(
+    pt: ParticleArrays, wk: Workspace, nl: Csr, h: float, i: int
+) -> tuple[float, float, float, float, float, float, float]:
+    """The bracket B_i of L_i and ``sum_j (u_j - u_i) (x) grad_i W_ij V_j`` (Eqs. 22-23),
+    ghosts showing their viscous velocity ``wk.uvx``.
+
+    Its own loop, without a branch, so that it vectorises (with the kernel sums in the same
+    loop there were more live sums than vector registers and it ran scalar).
+    """
+    x, y, u, v, vol, kind, uvx, uvy = pt.x, pt.y, pt.u, pt.v, pt.vol, pt.kind, wk.uvx, wk.uvy
+    s2 = 4.0 * h * h
+    ui, vi = u[i], v[i]
+    b11 = b12 = b22 = t11 = t12 = t21 = t22 = 0.0
+    for kk in range(nl.start[i], nl.start[i + 1]):
+        j = nl.index[kk]
+        rx, ry, r2 = separation(x, y, i, j)
+        fv = dw_over_r(np.sqrt(r2), h) * vol[j] * (r2 < s2)
+        b11 -= rx * rx * fv
+        b12 -= rx * ry * fv
+        b22 -= ry * ry * fv
+        fluid_j = kind[j] == KIND_FLUID
+        uj, vj, uvxj, uvyj = u[j], v[j], uvx[j], uvy[j]
+        du = (uj if fluid_j else uvxj) - ui
+        dv = (vj if fluid_j else uvyj) - vi
+        t11 += du * rx * fv
+        t12 += du * ry * fv
+        t21 += dv * rx * fv
+        t22 += dv * ry * fv
+    return b11, b12, b22, t11, t12, t21, t22
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def _kernel_sums(
+    pt: ParticleArrays,
+    wk: Workspace,
+    nl: Csr,
+    table: np.ndarray,
+    h: float,
+    water_phase: int,
+    i: int,
+) -> tuple[float, float, float, float, float, float]:
+    """Shepard sums (j = i and ghosts included) of 1, p and the pore pressure (Eq. 28, §1.9b),
+    and the physical, granular and water kernel sums of the fractions (Eq. 13)."""
+    x, y, vol, kind, phase, p, p_pore = pt.x, pt.y, pt.vol, pt.kind, pt.phase, wk.p, wk.p_pore
+    s2 = 4.0 * h * h
+    wv_self = w(0.0, h) * vol[i]
+    ph = phase[i]
+    sw = wv_self
+    sp = p[i] * wv_self
+    spp = p_pore[i] * wv_self
+    phys = wv_self
+    gran = wv_self if table[ph, T_GRANULAR] > 0.0 else 0.0
+    water = wv_self if ph == water_phase else 0.0
+    for kk in range(nl.start[i], nl.start[i + 1]):
+        j = nl.index[kk]
+        r2 = separation(x, y, i, j)[2]
+        wv = w(np.sqrt(r2), h) * vol[j] * (r2 < s2)
+        fluid_j = kind[j] == KIND_FLUID
+        granular_j = fluid_j & (table[phase[j], T_GRANULAR] > 0.0)
+        phys += wv * fluid_j
+        gran += wv * granular_j
+        water += wv * (fluid_j & (granular_j ^ True) & (phase[j] == water_phase))
+        sw += wv
+        sp += p[j] * wv
+        spp += p_pore[j] * wv
+    return sw, sp, spp, phys, gran, water
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def update_viscosity(
     pt: ParticleArrays, wk: Workspace, nl: Csr, k: StageConstants, table: np.ndarray, n_owned: int
@@ -191,12 +260,9 @@ def update_viscosity(
 
     ``wk.p_pore`` is the pressure that the pore-water average sees: the pore pressure of a wet
     grain, the pressure of a water particle, the pore ghost pressure of a ghost, 0 otherwise.
-    The loop is written out, not shared: moved into a helper, its sums round differently.
     """
     # read-only arrays may be unpacked together; written ones one per line (solver.state)
-    x, y, u, v, rho = pt.x, pt.y, pt.u, pt.v, pt.rho
-    vol, kind, phase, wet = pt.vol, pt.kind, pt.phase, pt.wet
-    p, p_pore, uvx, uvy, nstart, nindex = wk.p, wk.p_pore, wk.uvx, wk.uvy, nl.start, nl.index
+    rho, kind, phase, wet = pt.rho, pt.kind, pt.phase, pt.wet
     eta = pt.eta
     gdot = pt.gdot
     pe = pt.pe
@@ -205,53 +271,12 @@ def update_viscosity(
     water_fraction = wk.water_fraction
     phi_eq = wk.phi_eq
     h, water_phase, cs_l_squared = k.h, k.water_phase, k.cs_l_squared
-    s2 = 4.0 * h * h
-    w0 = w(0.0, h)
     for i in prange(n_owned):
         if kind[i] != KIND_FLUID:
             continue
         ph = phase[i]
-        ui = u[i]
-        vi = v[i]
-        b11 = b12 = b22 = t11 = t12 = t21 = t22 = 0.0
-        wv_self = w0 * vol[i]
-        sw = wv_self
-        sp = p[i] * wv_self
-        spp = p_pore[i] * wv_self
-        phys = wv_self
-        gran = wv_self if table[ph, T_GRANULAR] > 0.0 else 0.0
-        water = wv_self if ph == water_phase else 0.0
-        for kk in range(nstart[i], nstart[i + 1]):
-            j = nindex[kk]
-            rx = x[i] - x[j]
-            ry = y[i] - y[j]
-            r2 = rx * rx + ry * ry
-            if r2 >= s2:
-                continue
-            r = np.sqrt(r2)
-            fv = dw_over_r(r, h) * vol[j]
-            wv = w(r, h) * vol[j]
-            b11 -= rx * rx * fv
-            b12 -= rx * ry * fv
-            b22 -= ry * ry * fv
-            if kind[j] == KIND_FLUID:
-                du = u[j] - ui
-                dv = v[j] - vi
-                phys += wv
-                if table[phase[j], T_GRANULAR] > 0.0:
-                    gran += wv
-                elif phase[j] == water_phase:
-                    water += wv
-            else:
-                du = uvx[j] - ui
-                dv = uvy[j] - vi
-            t11 += du * rx * fv
-            t12 += du * ry * fv
-            t21 += dv * rx * fv
-            t22 += dv * ry * fv
-            sw += wv
-            sp += p[j] * wv
-            spp += p_pore[j] * wv
+        b11, b12, b22, t11, t12, t21, t22 = _velocity_gradient_sums(pt, wk, nl, h, i)
+        sw, sp, spp, phys, gran, water = _kernel_sums(pt, wk, nl, table, h, water_phase, i)
         l11, l12, l22 = guarded_inverse(b11, b12, b22)
         g = shear_rate(t11, t12, t21, t22, l11, l12, l22)
         gdot[i] = g

@@ -34,7 +34,7 @@ from numba import njit, prange
 
 from .config import DiffusionForm
 from .continuity import divergence_pair
-from .density_diffusion import diffusion_pair, includes, is_corrected
+from .density_diffusion import diffusion_pair, diffusion_sets, includes, is_corrected
 from .kernels import dw_over_r, separation
 from .momentum import harmonic_viscosity, pressure_pair, viscous_pair
 from .neighbours import Csr
@@ -60,6 +60,82 @@ def _diffusion_term(
     return diffusion_pair(field[j] - field[i], gsx, gsy, rx, ry, fv, corrected)
 
 
+@njit(inline="always", fastmath=True, cache=True)
+def _neighbour_sums(
+    pt: ParticleArrays,
+    wk: Workspace,
+    nl: Csr,
+    k: StageConstants,
+    i: int,
+    correction: bool,
+) -> tuple[float, ...]:
+    """The pair sums of fluid particle i: pressure (symmetric and difference form), viscous,
+    moment matrix, velocity gradient and divergence.
+
+    The loop has no branch (fv is zero beyond the support; neighbours show the velocities of
+    ``wk.ucx``/``wk.uvx`` whatever their kind), so LLVM vectorises it.
+    """
+    x, y, vol, eta, kind = pt.x, pt.y, pt.vol, pt.eta, pt.kind
+    ucx, ucy, uvx, uvy, p = wk.ucx, wk.ucy, wk.uvx, wk.uvy, wk.p
+    h, eps2 = k.h, k.eps2
+    s2 = 4.0 * h * h
+    explicit = 1.0 if k.explicit_viscosity else 0.0
+    ui, vi, pi, etai = ucx[i], ucy[i], p[i], eta[i]
+    psx = psy = vsx = vsy = gpx = gpy = b11 = b12 = b22 = 0.0
+    sux = suy = svx = svy = div = 0.0
+    for kk in range(nl.start[i], nl.start[i + 1]):
+        j = nl.index[kk]
+        rx, ry, r2 = separation(x, y, i, j)
+        fv = dw_over_r(np.sqrt(r2), h) * vol[j] * (r2 < s2)
+        fluid_j = kind[j] == KIND_FLUID
+        if correction:
+            b11, b12, b22 = add_moment(b11, b12, b22, rx, ry, fv)
+            du, dv = (ucx[j] - ui) * fv, (ucy[j] - vi) * fv
+            sux, suy, svx, svy = sux + du * rx, suy + du * ry, svx + dv * rx, svy + dv * ry
+            dp = (p[j] - pi) * fv
+            gpx, gpy = gpx + dp * rx, gpy + dp * ry
+        div += divergence_pair(ucx[j] - ui, ucy[j] - vi, fv, rx, ry)
+        px, py = pressure_pair(pi, p[j], fv, rx, ry)
+        eta_h = harmonic_viscosity(etai, eta[j])
+        etaij = eta_h if fluid_j else 2.0 * etai
+        vx, vy = viscous_pair(etaij, fv, r2, eps2, ui - uvx[j], vi - uvy[j])
+        psx, psy, vsx, vsy = psx + px, psy + py, vsx + explicit * vx, vsy + explicit * vy
+    return psx, psy, vsx, vsy, gpx, gpy, b11, b12, b22, sux, suy, svx, svy, div
+
+
+@njit(inline="always", fastmath=True, cache=True)
+def _diffusion_sum(
+    pt: ParticleArrays,
+    nl: Csr,
+    h: float,
+    i: int,
+    field: np.ndarray,
+    grad_x: np.ndarray,
+    grad_y: np.ndarray,
+    weight: np.ndarray,
+    ghost_form: bool,
+    same_phase_form: bool,
+    corrected: bool,
+) -> float:
+    """``sum_j psi_ij . grad_i W_ij V_j`` (Eq. 11) over the neighbours the form includes
+    (:func:`solver.density_diffusion.includes`) and whose ``weight`` is 1.
+
+    A loop of its own: folded into :func:`_neighbour_sums` it made that loop run at half speed
+    (more live vector sums than registers), while this second traversal costs less.
+    """
+    x, y, vol, kind, phase = pt.x, pt.y, pt.vol, pt.kind, pt.phase
+    s2 = 4.0 * h * h
+    phase_i = phase[i]
+    dsum = 0.0
+    for kk in range(nl.start[i], nl.start[i + 1]):
+        j = nl.index[kk]
+        rx, ry, r2 = separation(x, y, i, j)
+        take = includes(ghost_form, same_phase_form, kind[j] == KIND_FLUID, phase_i == phase[j])
+        fv = dw_over_r(np.sqrt(r2), h) * vol[j] * ((r2 < s2) & take) * weight[j]
+        dsum += _diffusion_term(field, grad_x, grad_y, i, j, rx, ry, fv, corrected)
+    return dsum
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def fluid_rates(
     pt: ParticleArrays,
@@ -70,65 +146,50 @@ def fluid_rates(
     refresh_diffusion: bool,
 ) -> None:
     """Rates ``wk.ax, ay, drho, drho_w`` (Eqs. 6, 17, §1.9b) and frozen D (module docstring)."""
-    x, y, u, v, vol, eta, kind, phase = pt.x, pt.y, pt.u, pt.v, pt.vol, pt.eta, pt.kind, pt.phase
-    uw, vw, wet, rho, rho_w, uvx, uvy = pt.uw, pt.vw, pt.wet, pt.rho, pt.rho_w, wk.uvx, wk.uvy
-    p, field, grad_x, grad_y, field_w = wk.p, wk.field, wk.grad_x, wk.grad_y, wk.field_w
-    pore_grad_x, pore_grad_y, nstart, nindex = wk.pore_grad_x, wk.pore_grad_y, nl.start, nl.index
+    kind, wet, rho, rho_w = pt.kind, pt.wet, pt.rho, pt.rho_w
     diffusion = wk.diffusion  # written arrays one per line (see solver.state)
     diffusion_w = wk.diffusion_w
     ax = wk.ax
     ay = wk.ay
     drho = wk.drho
     drho_w = wk.drho_w
-    h, gx, gy, delta, mode, eps2 = k.h, k.gx, k.gy, k.delta, k.diffusion, k.eps2
+    gx, gy, delta, mode = k.gx, k.gy, k.delta, k.diffusion
     corrected_pressure, corrected_divergence = k.corrected_pressure, k.corrected_divergence
     diffuse = refresh_diffusion and mode != DiffusionForm.NONE and delta > 0.0
-    s2, dcoef = 4.0 * h * h, delta * h * k.c0
-    for i in prange(nstart.shape[0] - 1):  # the owned particles
+    h, dcoef = k.h, delta * k.h * k.c0
+    field, grad_x, grad_y = wk.field, wk.grad_x, wk.grad_y
+    field_w, pore_grad_x, pore_grad_y = wk.field_w, wk.pore_grad_x, wk.pore_grad_y
+    corrected = is_corrected(mode)
+    ghost_form, same_phase_form = diffusion_sets(mode)
+    ones = np.ones_like(pore_member)
+    correction = corrected_pressure or corrected_divergence
+    for i in prange(nl.start.shape[0] - 1):  # the owned particles
         if kind[i] != KIND_FLUID:
             continue
         pore_i = k.pore_a and wet[i] != 0
         diffuse_w = pore_i and refresh_diffusion and delta > 0.0
-        ui, vi, pi, etai = u[i], v[i], p[i], eta[i]
-        fx = fy = gpx = gpy = b11 = b12 = b22 = sux = suy = svx = svy = div = dsum = dsum_w = 0.0
-        for kk in range(nstart[i], nstart[i + 1]):
-            j = nindex[kk]
-            rx, ry, r2 = separation(x, y, i, j)
-            if r2 >= s2:
-                continue
-            fv = dw_over_r(np.sqrt(r2), h) * vol[j]
-            if kind[j] == KIND_FLUID:
-                ucx, ucy, uvj, vvj = u[j], v[j], u[j], v[j]
-                etaij = harmonic_viscosity(etai, eta[j])
-            else:
-                ucx, ucy, uvj, vvj = uw[j], vw[j], uvx[j], uvy[j]
-                etaij = 2.0 * etai
-            if corrected_pressure or corrected_divergence:
-                b11, b12, b22 = add_moment(b11, b12, b22, rx, ry, fv)
-            if corrected_divergence:
-                du, dv = (ucx - ui) * fv, (ucy - vi) * fv
-                sux, suy, svx, svy = sux + du * rx, suy + du * ry, svx + dv * rx, svy + dv * ry
-            else:
-                div += divergence_pair(ucx - ui, ucy - vi, fv, rx, ry)
-            px, py = 0.0, 0.0
-            if corrected_pressure:
-                dp = (p[j] - pi) * fv
-                gpx, gpy = gpx + dp * rx, gpy + dp * ry
-            else:
-                px, py = pressure_pair(pi, p[j], fv, rx, ry)
-            vx, vy = 0.0, 0.0
-            if k.explicit_viscosity:
-                vx, vy = viscous_pair(etaij, fv, r2, eps2, ui - uvj, vi - vvj)
-            fx, fy = fx + (px + vx), fy + (py + vy)
-            if diffuse and includes(mode, kind[j], phase[i], phase[j]):
-                dsum += _diffusion_term(field, grad_x, grad_y, i, j, rx, ry, fv, is_corrected(mode))
-            if diffuse_w and pore_member[j]:
-                dsum_w += _diffusion_term(field_w, pore_grad_x, pore_grad_y, i, j, rx, ry, fv, True)
+        # a constant flag at each call: the copy without the kernel-gradient correction
+        # carries nine sums fewer
+        if correction:
+            sums = _neighbour_sums(pt, wk, nl, k, i, True)
+        else:
+            sums = _neighbour_sums(pt, wk, nl, k, i, False)
+        psx, psy, vsx, vsy, gpx, gpy, b11, b12, b22, sux, suy, svx, svy, div = sums
+        dsum = dsum_w = 0.0
+        if diffuse:
+            dsum = _diffusion_sum(
+                pt, nl, h, i, field, grad_x, grad_y, ones, ghost_form, same_phase_form, corrected
+            )
+        if diffuse_w:
+            dsum_w = _diffusion_sum(
+                pt, nl, h, i, field_w, pore_grad_x, pore_grad_y, pore_member, True, False, True
+            )
         if pore_i and refresh_diffusion:
             diffusion_w[i] = dcoef * dsum_w
         drho_w[i] = -rho_w[i] * div + diffusion_w[i] if pore_i else 0.0
         if refresh_diffusion:
             diffusion[i] = dcoef * dsum if diffuse else 0.0
+        fx, fy = vsx, vsy
         if corrected_pressure or corrected_divergence:
             l11, l12, l22 = guarded_inverse(b11, b12, b22)
             if corrected_pressure:
@@ -136,6 +197,8 @@ def fluid_rates(
                 fy -= l12 * gpx + l22 * gpy
             if corrected_divergence:
                 div = l11 * sux + l12 * (suy + svx) + l22 * svy
+        if not corrected_pressure:
+            fx, fy = fx + psx, fy + psy
         inv_rho = 1.0 / rho[i]
         ax[i] = fx * inv_rho + gx
         ay[i] = fy * inv_rho + gy

@@ -107,6 +107,43 @@ class ShiftCoefficients(NamedTuple):
     cap: float
 
 
+@njit(inline="always", fastmath=True, cache=True)
+def _shift_sum(
+    x: np.ndarray,
+    y: np.ndarray,
+    vol: np.ndarray,
+    nl: Csr,
+    member: np.ndarray,
+    i: int,
+    r2max: float,
+    lead: float,
+    anti_clustering: float,
+    exponent: float,
+    inv_w_dx: float,
+    h: float,
+    fourth: bool,
+) -> tuple[float, float]:
+    """``sum_j [lead + R (W_ij/W(dx))^n] grad_i W_ij V_j`` over member neighbours closer than
+    ``sqrt(r2max)`` (the sum of Eq. 31), without a branch in the loop."""
+    gx = 0.0
+    gy = 0.0
+    for k in range(nl.start[i], nl.start[i + 1]):
+        j = nl.index[k]
+        rx, ry, r2 = separation(x, y, i, j)
+        r = np.sqrt(r2)
+        t = w(r, h) * inv_w_dx
+        if fourth:
+            t2 = t * t
+            tn = t2 * t2
+        else:
+            tn = t**exponent
+        bracket = lead + anti_clustering * tn
+        fv = bracket * dw_over_r(r, h) * vol[j] * ((r2 < r2max) & (member[j] != 0))
+        gx += rx * fv
+        gy += ry * fv
+    return gx, gy
+
+
 @njit(parallel=True, fastmath=True, cache=True)
 def shift_vectors(
     x: np.ndarray,
@@ -127,33 +164,26 @@ def shift_vectors(
     neighbours (physical and ghosts) enter the sum.
     """
     nstart = nl.start
-    nindex = nl.index
     scale, anti_clustering, exponent, vicinity_lead, cap = c
     n_total = x.shape[0]
     sx = np.zeros(n_total)
     sy = np.zeros(n_total)
     support = 2.0 * h
-    inv_w_dx = 1.0 / w(dx, h)
+    inv = 1.0 / w(dx, h)
+    a = anti_clustering
+    fourth = exponent == 4.0
     for i in prange(nstart.shape[0] - 1):
         if not movable[i] or flag[i] == FREE_SURFACE:
             continue
         vicinity = l_fs[i] < support
         r2max = l_fs[i] * l_fs[i] * (1.0 - TIE_MARGIN) if vicinity else support * support
         lead = vicinity_lead if vicinity else 1.0
-        gx = 0.0
-        gy = 0.0
-        for k in range(nstart[i], nstart[i + 1]):
-            j = nindex[k]
-            if not member[j]:
-                continue
-            rx, ry, r2 = separation(x, y, i, j)
-            if r2 >= r2max:
-                continue
-            r = np.sqrt(r2)
-            bracket = lead + anti_clustering * (w(r, h) * inv_w_dx) ** exponent
-            fv = bracket * dw_over_r(r, h) * vol[j]
-            gx += rx * fv
-            gy += ry * fv
+        # a constant flag at each call: the default n = 4 as two squarings, so that the loop
+        # vectorises (a general power is a scalar library call)
+        if fourth:
+            gx, gy = _shift_sum(x, y, vol, nl, member, i, r2max, lead, a, exponent, inv, h, True)
+        else:
+            gx, gy = _shift_sum(x, y, vol, nl, member, i, r2max, lead, a, exponent, inv, h, False)
         dxi = -scale * gx
         dyi = -scale * gy
         mag = np.sqrt(dxi * dxi + dyi * dyi)

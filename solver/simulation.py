@@ -209,7 +209,7 @@ class CheckpointError(ConfigError):
 
 
 # Bumped whenever the arrays or metadata a checkpoint holds change meaning.
-CHECKPOINT_FORMAT = 2
+CHECKPOINT_FORMAT = 3
 
 
 @dataclass(frozen=True)

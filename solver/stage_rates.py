@@ -50,7 +50,16 @@ def ghosts(it: RK4Integrator) -> None:
     wk = it.work
     update_ghosts(it.full.arrays(), wk, it.neighbours.csr, it.constants, it.n_owned)
     it.refresh(
-        wk.p, wk.uvx, wk.uvy, wk.grad_x, wk.grad_y, wk.p_pore, wk.pore_grad_x, wk.pore_grad_y
+        wk.p,
+        wk.uvx,
+        wk.uvy,
+        wk.ucx,
+        wk.ucy,
+        wk.grad_x,
+        wk.grad_y,
+        wk.p_pore,
+        wk.pore_grad_x,
+        wk.pore_grad_y,
     )
 
 

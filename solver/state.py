@@ -44,6 +44,8 @@ class Workspace(NamedTuple):
     field: np.ndarray
     uvx: np.ndarray
     uvy: np.ndarray
+    ucx: np.ndarray
+    ucy: np.ndarray
     grad_x: np.ndarray
     grad_y: np.ndarray
     diffusion: np.ndarray

@@ -15,7 +15,7 @@ from numba import njit, prange
 from .config import ViscousWall
 from .kernels import separation, w
 from .neighbours import Csr
-from .particles import KIND_FLUID, KIND_GHOST, ParticleArrays
+from .particles import KIND_FLUID, ParticleArrays
 from .state import StageConstants, Workspace
 
 
@@ -40,7 +40,9 @@ def update_ghosts(
 ) -> None:
     """Ghost pressure (Eq. 36), viscous velocity and hydrostatic delta-rho gradient.
 
-    Writes ``wk.p`` and ``wk.uvx, wk.uvy`` of the ghosts; ``wk.grad`` receives
+    Writes ``wk.p`` and ``wk.uvx, wk.uvy`` of the ghosts, and for every particle the velocity
+    it shows to continuity (``wk.ucx, wk.ucy``: the wall's for a ghost) and to viscosity
+    (``wk.uvx, wk.uvy``: its own for a fluid particle); ``wk.grad`` receives
     ``G_s = rho_bar_s (g - a_s) / c0^2`` (SPEC §1.5: the gradient Eq. 36 assumes), which the
     incremental diffusion uses for ghost neighbours. With ``k.pore`` the ghost pore pressure
     goes to ``wk.p_pore`` and its gradient ``rho_w0 (g - a_s)/c0^2`` to ``wk.pore_grad``.
@@ -51,6 +53,8 @@ def update_ghosts(
     p = wk.p
     uvx = wk.uvx
     uvy = wk.uvy
+    ucx = wk.ucx
+    ucy = wk.ucy
     grad_x = wk.grad_x
     grad_y = wk.grad_y
     p_pore = wk.p_pore
@@ -61,8 +65,12 @@ def update_ghosts(
     water_phase, rho_w0 = k.water_phase, k.rho_w0
     s2 = 4.0 * h * h
     for s in prange(n_owned):
-        if kind[s] != KIND_GHOST:
+        if kind[s] == KIND_FLUID:
+            # the velocities a fluid particle shows its neighbours are its own: pair loops
+            # then read one array for either kind of neighbour and need no branch
+            ucx[s], ucy[s], uvx[s], uvy[s] = u[s], v[s], u[s], v[s]
             continue
+        ucx[s], ucy[s] = uw[s], vw[s]
         sw = sp = srx = sry = su = sv = srho = 0.0
         pw = pp = prx = pry = 0.0
         for kk in range(nstart[s], nstart[s + 1]):

@@ -33,3 +33,17 @@ def test_each_bench_record_joins_the_history_the_report_draws(tmp_path):
     assert "aaaaaaa" in page and "bbbbbbb+" in page and "<svg" in page
     assert "6.4e+05" in page and "3.2e+05" in page
     assert "make bench" in bench.section(tmp_path / "none.jsonl")
+
+
+def test_a_step_profile_accounts_for_the_whole_window():
+    """The profile's rows (kernels, folded kernels, Python between them) add up to the profiled
+    window, and the rate pass appears among them under its module's name."""
+    from benchmarks.step_profile import profile_step
+
+    prof = profile_step("hydrostatic-tank", "smoke", {}, 0.002, 0.004)
+    shares = [row["share"] for row in prof.passes.values()]
+    assert abs(sum(shares) - 1.0) < 1e-9
+    assert "rates.fluid_rates" in prof.passes
+    assert prof.steps > 0 and prof.n_fluid > 0 and prof.us_per_particle_step > 0.0
+    record = prof.as_json()
+    assert record["passes_us_per_particle_step"] is prof.passes
