@@ -5,7 +5,10 @@ window without instrumentation gives the step cost per particle, then the same l
 again under :mod:`cProfile`. Every numba kernel is one Python-level call, so the profiler's
 own time per function ("tottime") is the time of that pass; whatever is left is Python between
 the kernels (orchestration, NumPy temporaries, observers). Rows are in microseconds per fluid
-particle and step, with the share of the profiled window.
+particle and step of the profiled window (``us_per_particle_step_profiled``, which they add up
+to), with their share of it; ``us_per_particle_step`` is the uninstrumented window's cost. On a
+shared machine the two windows can differ by more than the profiler's own overhead: read the
+shares.
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ class StepProfile:
     steps: int
     threads: int
     us_per_particle_step: float
+    us_per_particle_step_profiled: float
     passes: dict[str, dict[str, float]]
 
     def as_json(self) -> dict:
@@ -47,6 +51,7 @@ class StepProfile:
             "steps_timed": self.steps,
             "threads": self.threads,
             "us_per_particle_step": self.us_per_particle_step,
+            "us_per_particle_step_profiled": self.us_per_particle_step_profiled,
             "passes_us_per_particle_step": self.passes,
         }
 
@@ -112,6 +117,7 @@ def profile_step(
         steps=plain.n_steps,
         threads=numba.get_num_threads(),
         us_per_particle_step=wall * 1e6 / (n_fluid * plain.n_steps),
+        us_per_particle_step_profiled=total,
         passes=passes,
     )
 
@@ -119,7 +125,8 @@ def profile_step(
 def print_profile(prof: StepProfile) -> None:
     print(
         f"{prof.case} ({prof.tier}, {prof.sets or 'defaults'}; {prof.n_fluid} fluid particles, "
-        f"{prof.threads} thread(s)): {prof.us_per_particle_step:.2f} us per particle and step"
+        f"{prof.threads} thread(s)): {prof.us_per_particle_step:.2f} us per particle and step "
+        f"({prof.us_per_particle_step_profiled:.2f} in the profiled window the rows add up to)"
     )
     for name, row in prof.passes.items():
         print(f"  {name:<44s} {row['us']:7.3f} us  {row['share']:6.1%}")

@@ -43,6 +43,8 @@ def test_a_step_profile_accounts_for_the_whole_window():
     prof = profile_step("hydrostatic-tank", "smoke", {}, 0.002, 0.004)
     shares = [row["share"] for row in prof.passes.values()]
     assert abs(sum(shares) - 1.0) < 1e-9
+    total = sum(row["us"] for row in prof.passes.values())
+    assert abs(total - prof.us_per_particle_step_profiled) < 1e-9 * total
     assert "rates.fluid_rates" in prof.passes
     assert prof.steps > 0 and prof.n_fluid > 0 and prof.us_per_particle_step > 0.0
     record = prof.as_json()
