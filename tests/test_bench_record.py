@@ -49,3 +49,36 @@ def test_a_step_profile_accounts_for_the_whole_window():
     assert prof.steps > 0 and prof.n_fluid > 0 and prof.us_per_particle_step > 0.0
     record = prof.as_json()
     assert record["passes_us_per_particle_step"] is prof.passes
+
+
+def test_the_report_shows_the_latest_step_profile(tmp_path):
+    """The bench section tables the last record's step profile, pass by pass, and the
+    full-stage ratio and Grilli step cost of every record."""
+    from benchmarks.throughput import append_history
+    from reports.figures import bench
+
+    path = tmp_path / "bench_history.jsonl"
+    profile = {
+        "tier": "standard",
+        "n_fluid_particles": 9990,
+        "threads": 2,
+        "us_per_particle_step": 4.6,
+        "us_per_particle_step_profiled": 6.1,
+        "passes_us_per_particle_step": {
+            "rates.fluid_rates": {"us": 1.6, "share": 0.262},
+            "python between kernels": {"us": 4.5, "share": 0.738},
+        },
+    }
+    append_history(
+        {
+            "git_commit": "c" * 40,
+            "particle_stage_updates_per_s": {"1": 6.2e5, "2": 1.1e6},
+            "full_stage_over_plain_loop": {"1": 0.54, "2": 0.48},
+            "grilli_step_us_per_particle": {"2": 4.63},
+            "step_profiles": {"grilli-submerged": profile},
+        },
+        path,
+    )
+    page = bench.section(path)
+    assert "grilli-submerged step profile" in page and "rates.fluid_rates" in page
+    assert "26.2%" in page and "0.54" in page and "4.63" in page

@@ -88,12 +88,42 @@ def section(path: Path = BENCH_HISTORY) -> str:
             for threads in ("1", "2"):
                 value = r.get(key, {}).get(threads)
                 row[f"{label}, {threads} thr"] = f"{value:.3g}" if value else ""
+        for threads, ratio in r.get("full_stage_over_plain_loop", {}).items():
+            row[f"full stage / plain loop, {threads} thr"] = f"{ratio:.2f}"
         for integrator, per_s in r.get("grilli_wall_s_per_simulated_s", {}).items():
             row[f"Grilli 8 mm {integrator} (wall s / sim s)"] = f"{per_s:.0f}"
+        for threads, us in r.get("grilli_step_us_per_particle", {}).items():
+            row[f"Grilli step (us / particle), {threads} thr"] = f"{us:.2f}"
         row["machine"] = html.escape(str(r.get("machine", {}).get("platform", "")))
         rows.append(row)
     return (
         "<p>Each <code>make bench</code> on a quiet machine (120,000 particles, about 48 "
         "neighbours each): the rate of the fastest repeat, its error bar down to the slowest. "
-        "Compare records of the same machine only.</p>" + _figure(records) + table(rows)
+        "Compare records of the same machine only.</p>"
+        + _figure(records)
+        + table(rows)
+        + _profiles(records[-1])
     )
+
+
+def _profiles(record: dict[str, Any]) -> str:
+    """The latest record's step profiles: where a step's time goes, pass by pass."""
+    parts = []
+    for case, prof in record.get("step_profiles", {}).items():
+        rows = [
+            {
+                "pass": name,
+                "us / particle / step": f"{row['us']:.3f}",
+                "share": f"{row['share']:.1%}",
+            }
+            for name, row in prof.get("passes_us_per_particle_step", {}).items()
+        ]
+        parts.append(
+            f"<h4>{html.escape(case)} step profile ({html.escape(str(prof.get('tier')))}, "
+            f"{prof.get('n_fluid_particles')} fluid particles, {prof.get('threads')} thread(s), "
+            f"{short(record.get('git_commit'))})</h4><p>{prof.get('us_per_particle_step', 0):.2f}"
+            " us per fluid particle and step uninstrumented; the rows are the profiled window "
+            f"({prof.get('us_per_particle_step_profiled', 0):.2f} us), each kernel's own time, "
+            "and the Python between the kernels.</p>" + table(rows)
+        )
+    return "".join(parts)
