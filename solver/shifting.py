@@ -117,14 +117,14 @@ def _shift_sum(
     i: int,
     r2max: float,
     lead: float,
-    anti_clustering: float,
-    exponent: float,
+    c: ShiftCoefficients,
     inv_w_dx: float,
     h: float,
     fourth: bool,
 ) -> tuple[float, float]:
     """``sum_j [lead + R (W_ij/W(dx))^n] grad_i W_ij V_j`` over member neighbours closer than
-    ``sqrt(r2max)`` (the sum of Eq. 31), without a branch in the loop."""
+    ``sqrt(r2max)`` (the sum of Eq. 31; R and n from ``c``), without a branch in the loop."""
+    anti_clustering, exponent = c.anti_clustering, c.exponent
     gx = 0.0
     gy = 0.0
     for k in range(nl.start[i], nl.start[i + 1]):
@@ -170,7 +170,6 @@ def shift_vectors(
     sy = np.zeros(n_total)
     support = 2.0 * h
     inv = 1.0 / w(dx, h)
-    a = anti_clustering
     fourth = exponent == 4.0
     for i in prange(nstart.shape[0] - 1):
         if not movable[i] or flag[i] == FREE_SURFACE:
@@ -181,9 +180,9 @@ def shift_vectors(
         # a constant flag at each call: the default n = 4 as two squarings, so that the loop
         # vectorises (a general power is a scalar library call)
         if fourth:
-            gx, gy = _shift_sum(x, y, vol, nl, member, i, r2max, lead, a, exponent, inv, h, True)
+            gx, gy = _shift_sum(x, y, vol, nl, member, i, r2max, lead, c, inv, h, True)
         else:
-            gx, gy = _shift_sum(x, y, vol, nl, member, i, r2max, lead, a, exponent, inv, h, False)
+            gx, gy = _shift_sum(x, y, vol, nl, member, i, r2max, lead, c, inv, h, False)
         dxi = -scale * gx
         dyi = -scale * gy
         mag = np.sqrt(dxi * dxi + dyi * dyi)
