@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 TIER ?= standard
 
-.PHONY: venv browser test validate check report bench lint list clean
+.PHONY: venv browser test validate check report bench trade-precision lint list clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
@@ -50,6 +50,15 @@ list: $(STAMP)
 bench: $(STAMP)
 	$(BIN)/python -m pytest benchmarks -q --benchmark-only --benchmark-disable-gc -p no:cacheprovider -o addopts=""
 	$(BIN)/python -m benchmarks.throughput
+
+# float32 against float64 storage (Numerics.precision): error and wall time of the column,
+# Poiseuille and the Grilli slide (cut tank, to 0.32 s), in the report's trade section
+trade-precision: $(STAMP)
+	$(BIN)/landslide-vv trade poiseuille --name precision
+	$(BIN)/landslide-vv trade stratified-column --name precision
+	$(BIN)/landslide-vv trade grilli-submerged --name precision --tier standard \
+	  --grid precision=float64,float32 --reference precision=float64 \
+	  --set viscous_integrator=rkl2 --set x_end=1.2 --set t_end=0.32 --dx 0.008 0.004
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -221,6 +221,7 @@ NUMERIC_PARAMETERS = {
     "velocity_divergence": "velocity_divergence",
     "max_energy_growth": "max_energy_growth",
     "max_mach": "max_mach",
+    "precision": "precision",
 }
 
 

@@ -155,20 +155,21 @@ Top level
 ``[numerics]`` (required)
 -------------------------
 ``c0`` (m/s > 0, required); ``cfl``, ``eos_gamma``, ``delta``, ``max_density_deviation``,
-``h_over_dx`` (kernel length over spacing), ``viscous_regularisation`` (eps of ``r^2 + eps h^2``
-in the viscous term), ``max_energy_growth`` (the energy check's bound, a fraction of
-``M |g| H``), ``max_mach`` (the speed check's bound, in c0), ``on_wall_penetration``,
-``viscous_integrator`` (``"explicit"`` or ``"rkl2"``), ``pressure_gradient`` (``"symmetric"``
-or ``"corrected"``), ``velocity_divergence`` (``"plain"`` or ``"corrected"``): defaults and
-meaning those of ``solver.config.Numerics`` (1.25, 1.0, 0.1, 0.1, 2.0, 0.01, 5e-3, 1.0,
-``"warn"``, ``"explicit"``, ``"symmetric"``, ``"plain"``); ``density_diffusion`` (one of
+``h_over_dx`` (kernel length over spacing), ``viscous_regularisation`` (eps of ``r^2 + eps h^2`` in
+the viscous term), ``max_energy_growth`` (the energy check's bound, a fraction of ``M |g| H``),
+``max_mach`` (the speed check's bound, in c0), ``on_wall_penetration``, ``viscous_integrator``
+(``"explicit"`` or ``"rkl2"``), ``pressure_gradient`` (``"symmetric"`` or ``"corrected"``),
+``velocity_divergence`` (``"plain"`` or ``"corrected"``), ``precision`` (``"float64"`` or
+``"float32"``, the storage of all particle arrays but the positions): defaults and meaning those of
+``solver.config.Numerics`` (1.25, 1.0, 0.1, 0.1, 2.0, 0.01, 5e-3, 1.0, ``"warn"``, ``"explicit"``,
+``"symmetric"``, ``"plain"``, ``"float64"``); ``density_diffusion`` (one of
 ``solver.config.DIFFUSION_FORMS``, default that of ``Physics``: ``"incremental_same_phase"``);
-``viscous_wall`` (``"free_slip"`` (default) or ``"no_slip"``); ``settle_time`` (s >= 0, default
-0: off) and ``settle_interval`` (s > 0, default 0.02): a damped settle before t = 0
-(``cases.settle``): the scene advanced ``settle_time`` in pieces of ``settle_interval`` with the
-fluid's velocities zeroed after each, so that a start which is not a discrete equilibrium (from
-rest, or a lattice at uneven gaps to a slanted wall) relaxes, and its transient neither trips the
-energy check nor shifts the surface inside the metrics; the run's first event reports it.
+``viscous_wall`` (``"free_slip"`` (default) or ``"no_slip"``); ``settle_time`` (s >= 0, default 0:
+off) and ``settle_interval`` (s > 0, default 0.02): a damped settle before t = 0 (``cases.settle``):
+the scene advanced ``settle_time`` in pieces of ``settle_interval`` with the fluid's velocities
+zeroed after each, so that a start which is not a discrete equilibrium (from rest, or a lattice at
+uneven gaps to a slanted wall) relaxes, and its transient neither trips the energy check nor shifts
+the surface inside the metrics; the run's first event reports it.
 
 ``[tiers.<name>]`` (``smoke`` required: the default tier of ``run`` and of the tests)
 --------------------------------------------------------------------------------------
@@ -327,6 +328,7 @@ from solver.config import (
     FRICTION_METHODS,
     GRANULAR_REGIMES,
     PORE_PRESSURE_OPTIONS,
+    PRECISIONS,
     PRESSURE_GRADIENTS,
     RHEOLOGY_FORMS,
     SHIFTING_MODES,
@@ -1144,6 +1146,7 @@ def _read_numerics(top: _Table, params: _Parameters) -> dict[str, Tier]:
         ("viscous_integrator", Numerics, VISCOUS_INTEGRATORS),
         ("pressure_gradient", Numerics, PRESSURE_GRADIENTS),
         ("velocity_divergence", Numerics, VELOCITY_DIVERGENCES),
+        ("precision", Numerics, PRECISIONS),
     ):
         params.add(key, f"numerics.{key}", num.text(key, _default(cls, key), choices))
     num.close()

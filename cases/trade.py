@@ -40,8 +40,11 @@ def profile_difference(
 
     Compared on the reference's x samples (the run's profile linearly interpolated) where either
     surface stands above the bed, so the bare bed far from the slide does not dilute the error.
-    Named ``profile_nrmse_vs_ref_t<T>``.
+    Named ``profile_nrmse_vs_ref_t<T>``; empty where either table is not a slide-profile table
+    (a channel's velocity profiles: its error against the exact solution is the case's own).
     """
+    if "bed_m" not in ref.columns or "x_m" not in run.columns:
+        return {}
     x_ref = ref["x_m"].to_numpy()
     bed = ref["bed_m"].to_numpy()
     x_run = run["x_m"].to_numpy()

@@ -11,6 +11,8 @@ import math
 from collections.abc import Collection
 from dataclasses import dataclass
 
+import numpy as np
+
 # Every option string maps to an ``enum.IntEnum`` member whose value is the integer code the
 # numba kernels receive; kernels compare with the members (compile-time constants in numba), so
 # no option string is compared inside the step loop. The member name is the option string in
@@ -130,6 +132,8 @@ SHIFTING_MODES = tuple(_codes(Shifting))
 VISCOUS_INTEGRATORS = tuple(_codes(ViscousIntegrator))
 PRESSURE_GRADIENTS = tuple(_codes(PressureGradient))
 VELOCITY_DIVERGENCES = tuple(_codes(VelocityDivergence))
+# storage of the particle and scratch arrays (positions stay float64: solver.particles)
+PRECISIONS = ("float64", "float32")
 
 
 class ConfigError(ValueError):
@@ -374,7 +378,11 @@ class Numerics:
     (1e-4: by 0.1 %, the lattice quadrature error of the kernel itself), so the verification
     problems that measure the viscous operator's order run with 1e-4. ``pressure_gradient``
     picks the pressure term (``PRESSURE_GRADIENTS``), ``velocity_divergence`` the
-    divergence of the continuity equation (``VELOCITY_DIVERGENCES``).
+    divergence of the continuity equation (``VELOCITY_DIVERGENCES``). ``precision`` is the
+    storage of every particle and scratch array but the positions (``PRECISIONS``): with
+    ``"float32"`` the kernels read and write single precision, while their sums and the
+    positions stay in double (DualSPHysics keeps positions in double for the same reason: a
+    float32 coordinate of 1 m resolves only 6e-8 m, near a fine dx's displacement per step).
     """
 
     dx_m: float
@@ -395,8 +403,10 @@ class Numerics:
     viscous_regularisation: float = 0.01
     pressure_gradient: str = "symmetric"
     velocity_divergence: str = "plain"
+    precision: str = "float64"
 
     def __post_init__(self) -> None:
+        check_choice("precision", self.precision, PRECISIONS)
         check_choice("pressure_gradient", self.pressure_gradient, PRESSURE_GRADIENTS)
         check_choice("velocity_divergence", self.velocity_divergence, VELOCITY_DIVERGENCES)
         check_choice("viscous_integrator", self.viscous_integrator, VISCOUS_INTEGRATORS)
@@ -429,6 +439,11 @@ class Numerics:
                 f"on_wall_penetration={self.on_wall_penetration!r}; expected one of "
                 f"{WALL_PENETRATION_POLICIES}"
             )
+
+    @property
+    def float_dtype(self) -> np.dtype:
+        """The dtype of the particle and scratch arrays but the positions."""
+        return np.dtype(self.precision)
 
     @property
     def viscous_integrator_code(self) -> ViscousIntegrator:

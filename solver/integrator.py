@@ -187,7 +187,8 @@ class RK4Integrator:
         self.origin = np.zeros(0, np.int64)
         self.shift_x = np.zeros(0)
         self.shift_y = np.zeros(0)
-        self.work = Workspace.allocate(len(particles))
+        particles.cast(numerics.float_dtype)
+        self.work = Workspace.allocate(len(particles), numerics.float_dtype)
         self.members = np.ones(len(particles), np.uint8)
         self.pore_member = np.zeros(len(particles), np.uint8)
         self.surface = np.full(1, -np.inf)
@@ -280,7 +281,7 @@ class RK4Integrator:
         if self.coupler is not None:
             self.coupler.reindex(self.full)
         if len(self.work.p) != len(self.full):
-            self.work = Workspace.allocate(len(self.full))
+            self.work = Workspace.allocate(len(self.full), num.float_dtype)
             self.members = np.ones(len(self.full), np.uint8)
             self.pore_member = np.zeros(len(self.full), np.uint8)
         self.neighbours = build_neighbour_list(

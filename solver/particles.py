@@ -52,7 +52,7 @@ class ParticleArrays(NamedTuple):
 
 @dataclass
 class ParticleSet:
-    """Flat float64/int arrays of equal length.
+    """Flat float64 (or float32: :meth:`cast`) and int arrays of equal length.
 
     ``eta`` is the dynamic viscosity (Pa s) of each particle; ``nx, ny`` are ghost normals into
     the fluid; ``uw, vw`` the wall velocity at a ghost and ``awx, awy`` its acceleration (a
@@ -110,6 +110,15 @@ class ParticleSet:
         # called before every kernel: one attrgetter, not dataclasses.fields each time (it was
         # a tenth of a small scene's run time)
         return ParticleArrays(*_ALL_ARRAYS(self))
+
+    def cast(self, dtype: np.dtype | type) -> None:
+        """Store every floating-point array but the positions ``x, y`` as ``dtype`` (in place;
+        a no-op where they already are). Positions stay float64 so that a particle's motion
+        over one step is not lost to the rounding of its coordinate (Numerics.precision)."""
+        for f in fields(self):
+            arr = getattr(self, f.name)
+            if f.name not in ("x", "y") and arr.dtype.kind == "f" and arr.dtype != dtype:
+                setattr(self, f.name, arr.astype(dtype))
 
     def take(self, index: np.ndarray) -> None:
         """Reorder (or subset) every array in place by an index array."""

@@ -146,7 +146,7 @@ def viscous_substep(it: RK4Integrator, tau: float) -> int:
     s = rkl2_stages(tau, it.numerics.viscous_dt_factor * k.h * k.h / nu_max)
     coef = rkl2_coefficients(s)
     if it.rkl2 is None or len(it.rkl2.u0) != len(pt):
-        it.rkl2 = Rkl2Arrays.allocate(len(pt))
+        it.rkl2 = Rkl2Arrays.allocate(len(pt), it.numerics.float_dtype)
     st = it.rkl2
     nl = it.neighbours.csr
     st.u0[:] = pt.u

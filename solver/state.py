@@ -76,8 +76,10 @@ class Workspace(NamedTuple):
     phi_eq: np.ndarray
 
     @classmethod
-    def allocate(cls, n: int) -> Workspace:
-        return cls(*(np.zeros(n) for _ in cls._fields))
+    def allocate(cls, n: int, dtype: np.dtype | type = np.float64) -> Workspace:
+        """Zeros of ``dtype``; the step's start positions ``x0, y0`` in float64 always, as the
+        positions themselves (Numerics.precision)."""
+        return cls(*(np.zeros(n, np.float64 if f in ("x0", "y0") else dtype) for f in cls._fields))
 
 
 class StageConstants(NamedTuple):

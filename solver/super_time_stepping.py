@@ -41,8 +41,8 @@ class Rkl2Arrays(NamedTuple):
     l1y: np.ndarray
 
     @classmethod
-    def allocate(cls, n: int) -> Rkl2Arrays:
-        return cls(*(np.zeros(n) for _ in cls._fields))
+    def allocate(cls, n: int, dtype: np.dtype | type = np.float64) -> Rkl2Arrays:
+        return cls(*(np.zeros(n, dtype) for _ in cls._fields))
 
 
 def rkl2_stages(tau: float, dt_explicit: float) -> int:

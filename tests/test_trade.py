@@ -32,6 +32,15 @@ def test_profile_difference_is_the_range_normalised_error_over_the_slide():
     assert profile_difference(same, ref)["profile_nrmse_vs_ref_t0.5"] == 0.0
 
 
+def test_profile_difference_skips_tables_that_are_not_slide_profiles():
+    # a channel's profiles.csv (velocity against height) has no bed: its error is the case's
+    # own against the exact solution, so the trade study adds none (it used to raise KeyError)
+    velocity = pd.DataFrame({"y_m": [0.0, 0.05, 0.1], "u_t0.5_m_s": [0.0, 0.1, 0.0]})
+    _, ref = _profiles(0.0)
+    assert profile_difference(velocity, velocity) == {}
+    assert profile_difference(velocity, ref) == {}
+
+
 @pytest.fixture(scope="module")
 def study(tmp_path_factory):
     runs = tmp_path_factory.mktemp("trade")
@@ -68,6 +77,25 @@ def test_trade_report_section_draws_the_study(study):
     runs, _ = study
     page = trade_figure.section(runs)
     assert page.count("<svg") == 1 and "viscous_integrator=explicit" in page
+
+
+def test_trade_figure_colours_and_marks_by_the_study_s_own_grid_axes():
+    # a study over another option than eta_max and the viscous integrator (the precision
+    # study) names its own values in the legend, not the Grilli study's
+    points = [
+        {
+            "dx": 0.01,
+            "params": {"precision": precision},
+            "status": "ok",
+            "wall_s": wall,
+            "metrics": {"u_l2_rel_max": err},
+        }
+        for precision, wall, err in (("float64", 2.0, 0.010), ("float32", 1.5, 0.011))
+    ]
+    study = {"case": "poiseuille", "tier": "standard", "sets": {}, "points": points}
+    figure = trade_figure._figure({**study, "grid": {"precision": ["float64", "float32"]}})
+    assert "precision = float32" in figure and "precision = float64" in figure
+    assert "eta_max" not in figure
 
 
 def test_a_reference_outside_the_grid_is_refused_before_any_run(tmp_path):

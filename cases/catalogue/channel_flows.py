@@ -27,6 +27,7 @@ from cases.case import (
     ConvergenceStudy,
     StabilityStudy,
     Tier,
+    TradeStudy,
     numerics_from,
 )
 from cases.metrics import error_norms
@@ -82,6 +83,15 @@ class ChannelFlow(Case):
             accuracy=("u_l2_rel_max", 0.05, "largest L2 velocity error over the profile times"),
             grids={"c0": {"c0": ["1", "2", "4", "8"]}, "delta": {"delta": ["0", "0.1", "0.2"]}},
         ),
+        # storage precision against cost (Numerics.precision): the error against the exact
+        # profile, where the float32 rounding of u (6e-8 relative) lies far below the spatial
+        # error, so any difference the study finds is the scheme's sensitivity to it
+        trade=TradeStudy(
+            grid={"precision": ["float64", "float32"]},
+            dx=(0.01, 0.005, 0.0025),
+            reference={"precision": "float64"},
+        ),
+        trade_metrics=("u_l2_rel_max", "u_linf_rel_max"),
     )
 
     def default_parameters(self) -> dict[str, Any]:
@@ -100,6 +110,7 @@ class ChannelFlow(Case):
             "c0": 2.0,
             "cfl": 1.25,
             "viscous_integrator": "explicit",
+            "precision": "float64",
             "viscous_regularisation": 1e-4,
             "h_over_dx": 2.0,
             "delta": 0.1,

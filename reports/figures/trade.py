@@ -11,7 +11,14 @@ import matplotlib.pyplot as plt
 from cases.trade import load_studies
 from reports.figures.common import number, svg, table
 
-_MARKERS = {"explicit": "o", "rkl2": "s"}
+_MARKERS = "osD^vP*X"
+
+
+def _axes(study: dict[str, Any]) -> tuple[str, str]:
+    """The grid options drawn as colour and as marker: the first two axes of the study's grid
+    (``""`` where it has fewer)."""
+    keys = [*study.get("grid", {}), "", ""]
+    return keys[0], keys[1]
 
 
 def _panels(study: dict[str, Any]) -> list[str]:
@@ -30,19 +37,21 @@ def _figure(study: dict[str, Any]) -> str:
     panels = _panels(study)
     fig, grid = plt.subplots(1, len(panels), figsize=(5.0 * len(panels), 3.8), squeeze=False)
     axes = list(grid[0])
-    caps = sorted({p["params"].get("eta_max", "") for p in study["points"]}, key=number)
+    by_colour, by_marker = _axes(study)
+    colours = list(dict.fromkeys(str(v) for v in study.get("grid", {}).get(by_colour, [""])))
+    markers = list(dict.fromkeys(str(v) for v in study.get("grid", {}).get(by_marker, [""])))
     dxs = sorted({p["dx"] for p in study["points"]})
     for ax, metric in zip(axes, panels, strict=False):
         for p in study["points"]:
             err = number(p["metrics"].get(metric))
             if p["status"] != "ok" or err != err:
                 continue
-            colour = f"C{caps.index(p['params'].get('eta_max', ''))}"
+            colour = f"C{colours.index(p['params'].get(by_colour, ''))}"
             filled = p["dx"] == dxs[0]
             ax.loglog(
                 p["wall_s"],
                 err,
-                _MARKERS.get(p["params"].get("viscous_integrator", ""), "^"),
+                _MARKERS[markers.index(p["params"].get(by_marker, "")) % len(_MARKERS)],
                 color=colour,
                 markerfacecolor=colour if filled else "none",
                 markersize=8,
@@ -51,13 +60,14 @@ def _figure(study: dict[str, Any]) -> str:
         ax.set_ylabel(metric, fontsize=8)
         ax.grid(True, which="both", alpha=0.3)
     handles = [
-        plt.Line2D([], [], color=f"C{k}", marker="o", ls="", label=f"eta_max = {c}")
-        for k, c in enumerate(caps)
-        if c
+        plt.Line2D([], [], color=f"C{k}", marker="o", ls="", label=f"{by_colour} = {c}")
+        for k, c in enumerate(colours)
+        if by_colour
     ]
     handles += [
-        plt.Line2D([], [], color="k", marker=m, ls="", markerfacecolor="none", label=name)
-        for name, m in _MARKERS.items()
+        plt.Line2D([], [], color="k", marker=_MARKERS[k % len(_MARKERS)], ls="", label=name)
+        for k, name in enumerate(markers)
+        if by_marker
     ]
     handles += [
         plt.Line2D([], [], color="k", marker="o", ls="", label=f"dx = {dxs[0]:g} m (filled)"),

@@ -24,6 +24,7 @@ from cases.case import (
     CaseSpec,
     StabilityStudy,
     Tier,
+    TradeStudy,
     numerics_from,
 )
 from cases.hydrostatic import Layer, TankHydrostatics, move_to_levels
@@ -111,6 +112,21 @@ class StratifiedColumn(Case):
                 "delta": {"delta": ["0", "0.05", "0.1", "0.2"]},
             },
         ),
+        # storage precision against cost (Numerics.precision): hydrostatic pressure errors
+        # against the exact column; a float32 density of 1000 kg/m3 resolves 6e-5 kg/m3, so
+        # density increments per step below that are rounded away (what the study measures)
+        trade=TradeStudy(
+            grid={"precision": ["float64", "float32"]},
+            dx=(0.02, 0.01),
+            reference={"precision": "float64"},
+        ),
+        trade_metrics=(
+            "p_relerr_mean_P1",
+            "p_relerr_mean_Pint",
+            "p_relerr_mean_P2",
+            "particle_p_l2_rel_final",
+            "mass_rel_change",
+        ),
     )
 
     def default_parameters(self) -> dict[str, Any]:
@@ -120,6 +136,7 @@ class StratifiedColumn(Case):
             "c0": 20.0,
             "cfl": 1.25,
             "viscous_integrator": "explicit",
+            "precision": "float64",
             "eos_gamma": 1.0,
             "delta": 0.1,
             "density_diffusion": "incremental",
