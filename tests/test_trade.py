@@ -88,12 +88,15 @@ def test_trade_figure_colours_and_marks_by_the_study_s_own_grid_axes():
             "params": {"precision": precision},
             "status": "ok",
             "wall_s": wall,
-            "metrics": {"u_l2_rel_max": err},
+            "metrics": {"mass_rel_change": 0.0, "u_l2_rel_max": err},
         }
         for precision, wall, err in (("float64", 2.0, 0.010), ("float32", 1.5, 0.011))
     ]
-    study = {"case": "poiseuille", "tier": "standard", "sets": {}, "points": points}
-    figure = trade_figure._figure({**study, "grid": {"precision": ["float64", "float32"]}})
+    study: dict = {"case": "poiseuille", "tier": "standard", "sets": {}, "points": points}
+    study["grid"] = {"precision": ["float64", "float32"]}
+    # the panel is the first error with a value to draw on a log axis (0 has none)
+    assert trade_figure._panels(study) == ["u_l2_rel_max"]
+    figure = trade_figure._figure(study)
     assert "precision = float32" in figure and "precision = float64" in figure
     assert "eta_max" not in figure
 

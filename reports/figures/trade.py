@@ -22,15 +22,21 @@ def _axes(study: dict[str, Any]) -> tuple[str, str]:
 
 
 def _panels(study: dict[str, Any]) -> list[str]:
-    """The error metrics drawn: the case's first data error and the profile error against the
+    """The error metrics drawn: the first of the case's data errors (in its ``trade_metrics``
+    order) with a positive value to draw on the log axis, and the profile error against the
     reference run at its latest common time."""
-    names = {m for p in study["points"] for m, v in p["metrics"].items() if v is not None}
+    names = {
+        m: None
+        for p in study["points"]
+        for m, v in p["metrics"].items()
+        if isinstance(v, int | float) and v > 0.0
+    }
     data = [m for m in names if not m.startswith("profile_nrmse_vs_ref_")]
     vs_ref = sorted(
         (m for m in names if m.startswith("profile_nrmse_vs_ref_")),
         key=lambda m: float(m.rsplit("_t", 1)[1]),
     )
-    return sorted(data)[:1] + vs_ref[-1:]
+    return data[:1] + vs_ref[-1:]
 
 
 def _figure(study: dict[str, Any]) -> str:
