@@ -284,8 +284,15 @@ class RK4Integrator:
             self.work = Workspace.allocate(len(self.full), num.float_dtype)
             self.members = np.ones(len(self.full), np.uint8)
             self.pore_member = np.zeros(len(self.full), np.uint8)
+        full = self.full
         self.neighbours = build_neighbour_list(
-            self.full.x, self.full.y, self._cell_bounds(), num.support_m, num.skin, self.n_owned
+            full.x,
+            full.y,
+            self._cell_bounds(),
+            num.support_m,
+            num.skin,
+            self.n_owned,
+            sought=full.kind == KIND_FLUID,
         )
         return self.neighbours
 

@@ -96,22 +96,27 @@ def _scan(
     cell: np.ndarray,
     order: np.ndarray,
     cell_start: np.ndarray,
-    ncx: int,
-    ncy: int,
+    grid: tuple[int, int],
     r2max: float,
     start: np.ndarray,
     index: np.ndarray,
     fill: bool,
+    sought: np.ndarray,
 ) -> None:
-    """Count (``fill`` False, into ``start[i+1]``) or write the candidates of each owned i."""
+    """Count (``fill`` False, into ``start[i+1]``) or write the candidates of each owned i:
+    every particle for a ``sought`` i, the ``sought`` ones only for the others. ``grid`` is
+    the number of cells along x and y."""
+    ncx, ncy = grid
     for i in prange(n_owned):
         k = start[i]
         c = 0
+        all_j = sought[i]
         for drow in range(-1, 2):
             lo, hi = _row_range(cell_start, cell[i], ncx, ncy, drow)
             for slot in range(lo, hi):
                 j = order[slot]
-                if j != i and (x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2 < r2max:
+                near = (x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2 < r2max
+                if j != i and (all_j or sought[j]) and near:
                     if fill:
                         index[k] = j
                         k += 1
@@ -136,14 +141,21 @@ def build_neighbour_list(
     support: float,
     skin: float,
     n_owned: int | None = None,
+    sought: np.ndarray | None = None,
 ) -> NeighbourList:
     """Lists of the first ``n_owned`` particles (default all) within ``support (1 + skin)``.
 
     Every particle, including periodic images appended after the owned ones, is a candidate.
+    With ``sought`` (a bool per particle: the fluid ones) the list of a particle that is not
+    sought holds only the sought candidates: a ghost's pair sums (Eq. 36, a body's loads) run
+    over fluid neighbours alone, and the ghost-ghost pairs were up to 94 % of a wall-bounded
+    scene's ghost rows (column collapse), walked and skipped at every stage. The lists of the
+    sought particles are unchanged, in the same order.
     The owned particles should be cell-sorted (:func:`sort_by_cell`) for memory locality; the
     cell traversal itself goes through a sort permutation, so correctness does not depend on it.
     """
     n_owned = len(x) if n_owned is None else n_owned
+    sought = np.ones(len(x), np.bool_) if sought is None else np.ascontiguousarray(sought, np.bool_)
     radius = support * (1.0 + skin)
     x0, y0, ncx, ncy = cell_layout(bounds, radius)
     cell = cell_index(x, y, x0, y0, radius, ncx, ncy)
@@ -153,8 +165,9 @@ def build_neighbour_list(
     np.cumsum(counts_cell, out=cell_start[1:])
     start = np.zeros(n_owned + 1, dtype=np.int64)
     empty = np.empty(0, dtype=np.int32)
-    _scan(x, y, n_owned, cell, order, cell_start, ncx, ncy, radius**2, start, empty, False)
+    grid, r2 = (ncx, ncy), radius**2
+    _scan(x, y, n_owned, cell, order, cell_start, grid, r2, start, empty, False, sought)
     np.cumsum(start, out=start)
     index = np.empty(start[-1], dtype=np.int32)
-    _scan(x, y, n_owned, cell, order, cell_start, ncx, ncy, radius**2, start, index, True)
+    _scan(x, y, n_owned, cell, order, cell_start, grid, r2, start, index, True, sought)
     return NeighbourList(start, index, radius, support, x[:n_owned].copy(), y[:n_owned].copy())

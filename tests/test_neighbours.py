@@ -49,3 +49,20 @@ def test_staleness_follows_the_skin():
     nl = build_neighbour_list(x, y, (0, 1, 0, 1), 0.04, 0.1)
     assert not nl.is_stale(x + 0.0019, y)
     assert nl.is_stale(x + np.array([0.0021, 0.0]), y)
+
+
+def test_rows_of_particles_not_sought_hold_only_the_sought_candidates():
+    # ghosts (not sought) need their fluid neighbours only; the fluid rows must not change
+    rng = np.random.default_rng(11)
+    bounds = (0.0, 1.0, 0.0, 0.5)
+    x, y = rng.uniform(0, 1, 600), rng.uniform(0, 0.5, 600)
+    order = sort_by_cell(x, y, bounds, 0.044)
+    x, y = x[order], y[order]
+    sought = rng.uniform(size=600) < 0.4
+    full = build_neighbour_list(x, y, bounds, 0.04, 0.1)
+    part = build_neighbour_list(x, y, bounds, 0.04, 0.1, sought=sought)
+    for i in range(600):
+        row = full.index[full.start[i] : full.start[i + 1]]
+        expected = row if sought[i] else row[sought[row]]
+        np.testing.assert_array_equal(part.index[part.start[i] : part.start[i + 1]], expected)
+    assert part.start[-1] < full.start[-1]
