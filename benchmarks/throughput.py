@@ -6,7 +6,9 @@ wall time per simulated second of the Grilli slide at dx = 8 mm (eta_max = 1e3 P
 explicit and the RKL2 viscous integrator (``grilli_wall_s_per_simulated_s``), and the step
 profiles of the Grilli slide and the Heinrich wedge at the standard tier (``step_profiles``,
 :mod:`benchmarks.step_profile`), with the Grilli step cost per fluid particle
-(``grilli_step_us_per_particle``, keyed by thread count).
+(``grilli_step_us_per_particle``, keyed by thread count). The two stages are timed again with
+float32 storage (``particle_stage_updates_per_s_float32`` and ``..._frozen_diffusion_float32``,
+Numerics.precision) on the same lattice.
 
 Each timing is repeated: the rates above come from the fastest repeat (the machine's capacity,
 least disturbed by other work); ``timings`` holds the minimum, median and maximum of every one
@@ -153,6 +155,7 @@ def main() -> None:
             "  spread over the repeats (max - min) / min: "
             + ", ".join(f"{name} {t['spread']:.1%}" for name, t in timings.items())
         )
+    out.update(float32_stage_rates(n_fluid, sorted({1, min(2, max_threads)})))
     out["grilli_wall_s_per_simulated_s"] = {}
     for integrator in ("explicit", "rkl2"):
         per_s, limiters = grilli_cost(integrator)
@@ -174,6 +177,30 @@ def main() -> None:
     write_json_atomic(path, out)
     append_history(out)
     print(f"written {path}; appended to {BENCH_HISTORY}")
+
+
+def float32_stage_rates(n_fluid: int, thread_counts: list[int]) -> dict[str, dict[str, float]]:
+    """The two stages on the same lattice with float32 storage (Numerics.precision), keyed by
+    thread count beside the float64 rates: ``particle_stage_updates_per_s_float32`` and
+    ``particle_stage_updates_per_s_frozen_diffusion_float32``."""
+    integ = build(precision="float32")
+    integ.evaluate(first_stage=True)
+    integ.step(1e-9)  # the float32 specialisations compile here, outside the timings
+    full: dict[str, float] = {}
+    frozen: dict[str, float] = {}
+    for threads in thread_counts:
+        numba.set_num_threads(threads)
+        key = str(threads)
+        full[key] = n_fluid / _timed(lambda: integ.evaluate(True), STAGE_REPEATS)["min_s"]
+        frozen[key] = n_fluid / _timed(lambda: integ.evaluate(False), STAGE_REPEATS)["min_s"]
+        print(
+            f"{threads} thread(s), float32 storage: stage with diffusion + L_i "
+            f"{full[key]:.3e}, frozen-diffusion stage {frozen[key]:.3e} updates/s"
+        )
+    return {
+        "particle_stage_updates_per_s_float32": full,
+        "particle_stage_updates_per_s_frozen_diffusion_float32": frozen,
+    }
 
 
 def append_history(record: dict, path: Path = BENCH_HISTORY) -> None:

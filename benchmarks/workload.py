@@ -18,8 +18,9 @@ WORKLOAD = (
 )
 
 
-def build(nx: int = 400, ny: int = 300, seed: int = 7) -> RK4Integrator:
-    """Integrator over ``nx * ny`` fluid particles perturbed by up to 0.2 dx, plus wall ghosts."""
+def build(nx: int = 400, ny: int = 300, seed: int = 7, precision: str = "float64") -> RK4Integrator:
+    """Integrator over ``nx * ny`` fluid particles perturbed by up to 0.2 dx, plus wall ghosts;
+    ``precision`` the storage of its arrays (Numerics.precision)."""
     width, depth = nx * DX, ny * DX
     walls = [Wall(np.array([[0.0, depth + 0.1], [0.0, 0.0], [width, 0.0], [width, depth + 0.1]]))]
     ghosts = build_ghosts(walls, DX)
@@ -42,7 +43,7 @@ def build(nx: int = 400, ny: int = 300, seed: int = 7) -> RK4Integrator:
         ghost_volumes=ghosts.volumes,
     )
     physics = Physics(density_diffusion="incremental")
-    numerics = Numerics(dx_m=DX, c0_m_s=c0)
+    numerics = Numerics(dx_m=DX, c0_m_s=c0, precision=precision)
     margin = 6 * DX
     return RK4Integrator(
         particles, physics, numerics, (-margin, width + margin, -margin, depth + 0.1 + margin)
