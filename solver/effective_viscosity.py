@@ -186,12 +186,13 @@ def _velocity_gradient_sums(
     pt: ParticleArrays, wk: Workspace, nl: Csr, h: float, i: int
 ) -> tuple[float, float, float, float, float, float, float]:
     """The bracket B_i of L_i and ``sum_j (u_j - u_i) (x) grad_i W_ij V_j`` (Eqs. 22-23),
-    ghosts showing their viscous velocity ``wk.uvx``.
+    ghosts showing their viscous velocity: ``wk.uvx`` (a fluid particle's own velocity there,
+    walls.update_ghosts).
 
     Its own loop, without a branch, so that it vectorises (with the kernel sums in the same
     loop there were more live sums than vector registers and it ran scalar).
     """
-    x, y, u, v, vol, kind, uvx, uvy = pt.x, pt.y, pt.u, pt.v, pt.vol, pt.kind, wk.uvx, wk.uvy
+    x, y, u, v, vol, uvx, uvy = pt.x, pt.y, pt.u, pt.v, pt.vol, wk.uvx, wk.uvy
     s2 = 4.0 * h * h
     ui, vi = u[i], v[i]
     b11 = b12 = b22 = t11 = t12 = t21 = t22 = 0.0
@@ -202,10 +203,8 @@ def _velocity_gradient_sums(
         b11 -= rx * rx * fv
         b12 -= rx * ry * fv
         b22 -= ry * ry * fv
-        fluid_j = kind[j] == KIND_FLUID
-        uj, vj, uvxj, uvyj = u[j], v[j], uvx[j], uvy[j]
-        du = (uj if fluid_j else uvxj) - ui
-        dv = (vj if fluid_j else uvyj) - vi
+        du = uvx[j] - ui
+        dv = uvy[j] - vi
         t11 += du * rx * fv
         t12 += du * ry * fv
         t21 += dv * rx * fv
@@ -252,7 +251,13 @@ def _kernel_sums(
 
 @njit(parallel=True, fastmath=True, cache=True)
 def update_viscosity(
-    pt: ParticleArrays, wk: Workspace, nl: Csr, k: StageConstants, table: np.ndarray, n_owned: int
+    pt: ParticleArrays,
+    wk: Workspace,
+    nl: Csr,
+    k: StageConstants,
+    table: np.ndarray,
+    n_owned: int,
+    shepard: bool = True,
 ) -> None:
     """Set ``pt.eta`` (and the diagnostics gdot, pe, phi_p, ``wk.water_fraction``, and
     ``wk.phi_eq`` of the grains) of every fluid particle from the phase ``table``
@@ -260,6 +265,9 @@ def update_viscosity(
 
     ``wk.p_pore`` is the pressure that the pore-water average sees: the pore pressure of a wet
     grain, the pressure of a water particle, the pore ghost pressure of a ghost, 0 otherwise.
+    ``shepard=False`` skips the kernel sums, for a scene with neither grains nor a water phase
+    (a fluid with the LES only): there the pressures they average enter no viscosity and the
+    fractions are exactly 0, which is what it writes.
     """
     # read-only arrays may be unpacked together; written ones one per line (solver.state)
     rho, kind, phase, wet = pt.rho, pt.kind, pt.phase, pt.wet
@@ -276,7 +284,11 @@ def update_viscosity(
             continue
         ph = phase[i]
         b11, b12, b22, t11, t12, t21, t22 = _velocity_gradient_sums(pt, wk, nl, h, i)
-        sw, sp, spp, phys, gran, water = _kernel_sums(pt, wk, nl, table, h, water_phase, i)
+        if shepard:
+            sw, sp, spp, phys, gran, water = _kernel_sums(pt, wk, nl, table, h, water_phase, i)
+        else:
+            sw = sp = spp = gran = water = 0.0
+            phys = 1.0
         l11, l12, l22 = guarded_inverse(b11, b12, b22)
         g = shear_rate(t11, t12, t21, t22, l11, l12, l22)
         gdot[i] = g

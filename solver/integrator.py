@@ -220,6 +220,8 @@ class RK4Integrator:
         self.granular = np.ascontiguousarray(self.table[:, T_GRANULAR] > 0.0)
         self.has_granular = bool(regimes)
         self.viscosity_pass = self.has_granular or physics.les
+        # the pass's Shepard and fraction sums serve grains and the water phase only
+        self.viscosity_shepard = self.has_granular or physics.water_phase >= 0
         self.pore = physics.water_phase >= 0 and bool(regimes & wet_regimes)
         self.rho_w0 = self.phases[physics.water_phase].rho0_kg_m3 if self.pore else 0.0
 

@@ -76,7 +76,7 @@ def prepare(it: RK4Integrator, viscosity: bool = True) -> None:
         it.refresh(pt.u, pt.v, pt.rho, pt.vol, wk.p, wk.p_pore, pt.rho_w)
     ghosts(it)
     if it.viscosity_pass and viscosity:
-        update_viscosity(pt.arrays(), wk, it.neighbours.csr, k, it.table, n)
+        update_viscosity(pt.arrays(), wk, it.neighbours.csr, k, it.table, n, it.viscosity_shepard)
         it.refresh(pt.eta)
 
 

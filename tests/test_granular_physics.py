@@ -166,7 +166,9 @@ def _constants(**values) -> StageConstants:
     return k._replace(**values)
 
 
-def _viscosity_pass(velocity, phase: Phase, p: float, cs_l_squared: float = 0.0):
+def _viscosity_pass(
+    velocity, phase: Phase, p: float, cs_l_squared: float = 0.0, shepard: bool = True
+):
     """``update_viscosity`` on a 20x20 lattice patch (no ghosts) with u = velocity(x, y).
 
     Returns eta, gdot, pe and the mask of the interior particles (full kernel support).
@@ -186,9 +188,10 @@ def _viscosity_pass(velocity, phase: Phase, p: float, cs_l_squared: float = 0.0)
         rho=np.full(n, phase.rho0_kg_m3),
         vol=np.full(n, DX_PATCH**2),
     )
-    wk = Workspace.allocate(n)._replace(p=np.full(n, p))
+    # every particle shows the pass its velocity in wk.uvx (walls.update_ghosts fills it)
+    wk = Workspace.allocate(n)._replace(p=np.full(n, p), uvx=pt.u.copy(), uvy=pt.v.copy())
     k = _constants(h=h, water_phase=-1, cs_l_squared=cs_l_squared)
-    update_viscosity(pt, wk, nl.csr, k, phase_table([phase], -1), n)
+    update_viscosity(pt, wk, nl.csr, k, phase_table([phase], -1), n, shepard)
     out = {"eta": pt.eta, "gdot": pt.gdot, "pe": pt.pe, "phi_p": pt.phi_p}
     margin = 2.0 * h
     interior = (x > margin) & (x < 0.2 - margin) & (y > margin) & (y < 0.2 - margin)
@@ -198,6 +201,17 @@ def _viscosity_pass(velocity, phase: Phase, p: float, cs_l_squared: float = 0.0)
 
 WATER = Phase("water", 1000.0, 1e-3)
 SHEAR, STRAIN = 2.0, 1.5
+
+
+def test_the_les_only_viscosity_pass_without_kernel_sums_writes_the_same_fields():
+    # water with the LES and no water phase (the Heinrich wedge): the Shepard and fraction sums
+    # feed no term there, and skipping them must leave eta, the shear rate and the effective
+    # pressure unchanged to the last bit
+    with_sums = _viscosity_pass(_simple_shear, WATER, 100.0, cs_l_squared=1e-6)
+    without = _viscosity_pass(_simple_shear, WATER, 100.0, cs_l_squared=1e-6, shepard=False)
+    for a, b in zip(with_sums[:3], without[:3], strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert with_sums[1][with_sums[3]].min() > 0.0  # the patch is sheared: a real test
 
 
 def _simple_shear(x, y):
