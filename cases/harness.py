@@ -162,6 +162,11 @@ COMPILING_NOTE = (
     "compiling the solver's kernels (the first run after an install or a solver change: about "
     "a minute on 2 cores before step 1, once; `landslide-vv warm` compiles them ahead)"
 )
+# measured: the first float32 run of the column and of the Grilli slide took 30 and 34 s longer
+COMPILING_NOTE_FLOAT32 = (
+    "compiling the kernels' float32 specialisations (the first run with precision = float32 "
+    "after an install or a solver change: about half a minute on 2 cores before step 1, once)"
+)
 
 
 def _simulate(
@@ -186,8 +191,10 @@ def _simulate(
     if vtk_every:
         n = int(np.floor(params["t_end"] / vtk_every + 1e-9))
         extra.append(VtkSnapshots(np.arange(n + 1) * vtk_every, out_dir / "vtk"))
-    if progress and not jit_cache.is_warm():
-        print(COMPILING_NOTE, file=sys.stderr, flush=True)
+    precision = scene.numerics.precision
+    if progress and not jit_cache.is_warm(precision=precision):
+        note = COMPILING_NOTE if precision == "float64" else COMPILING_NOTE_FLOAT32
+        print(note, file=sys.stderr, flush=True)
     try:
         summary = simulate(
             scene,
@@ -205,7 +212,7 @@ def _simulate(
     else:
         failure = None
     finally:
-        jit_cache.mark_warm()
+        jit_cache.mark_warm(precision=precision)
     if settled is not None:
         summary.events.insert(0, settle_event(settled, params))
     return scene, observers, summary, failure

@@ -25,19 +25,22 @@ def source_digest(root: Path = SOLVER_ROOT) -> str:
     return h.hexdigest()[:16]
 
 
-def _stamp(root: Path) -> Path:
-    return root / "__pycache__" / f"kernels-compiled-{source_digest(root)}"
+def _stamp(root: Path, precision: str) -> Path:
+    # float32 storage compiles another specialisation of every kernel (Numerics.precision)
+    suffix = "" if precision == "float64" else f"-{precision}"
+    return root / "__pycache__" / f"kernels-compiled-{source_digest(root)}{suffix}"
 
 
-def is_warm(root: Path = SOLVER_ROOT) -> bool:
-    """True once the kernels were compiled for the current source (see the module docstring)."""
-    return _stamp(root).exists()
+def is_warm(root: Path = SOLVER_ROOT, precision: str = "float64") -> bool:
+    """True once the kernels were compiled for the current source and the arrays'
+    ``precision`` (see the module docstring)."""
+    return _stamp(root, precision).exists()
 
 
-def mark_warm(root: Path = SOLVER_ROOT) -> None:
-    """Record that the kernels are compiled for the current source (silently skipped where the
-    cache folder is not writable: numba then cannot cache either)."""
-    stamp = _stamp(root)
+def mark_warm(root: Path = SOLVER_ROOT, precision: str = "float64") -> None:
+    """Record that the kernels are compiled for the current source and ``precision`` (silently
+    skipped where the cache folder is not writable: numba then cannot cache either)."""
+    stamp = _stamp(root, precision)
     try:
         stamp.parent.mkdir(exist_ok=True)
         stamp.touch()

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import shutil
 
-from cases.harness import COMPILING_NOTE, run_case
+from cases.harness import COMPILING_NOTE, COMPILING_NOTE_FLOAT32, run_case
 from cases.registry import get_case
 from solver import jit_cache
 
@@ -21,13 +21,33 @@ def test_the_stamp_follows_the_solver_source(tmp_path):
     assert not jit_cache.is_warm(root)
 
 
+def test_float32_storage_has_its_own_stamp_and_its_own_note(tmp_path, monkeypatch, capsys):
+    root = tmp_path / "solver"
+    root.mkdir()
+    shutil.copy(jit_cache.SOLVER_ROOT / "kernels.py", root / "kernels.py")
+    jit_cache.mark_warm(root)
+    # the float64 kernels compiled say nothing of their float32 specialisations
+    assert not jit_cache.is_warm(root, precision="float32")
+    jit_cache.mark_warm(root, precision="float32")
+    assert jit_cache.is_warm(root, precision="float32")
+    case = get_case("poiseuille")
+    params = case.resolve("smoke", sets={"t_end": "0.005", "precision": "float32"})
+    seen = []
+    monkeypatch.setattr(
+        jit_cache, "is_warm", lambda root=None, precision="float64": seen.append(precision)
+    )
+    monkeypatch.setattr(jit_cache, "mark_warm", lambda root=None, precision="float64": None)
+    run_case(case, params, tmp_path / "cold", tier="smoke", progress=True)
+    assert seen == ["float32"] and COMPILING_NOTE_FLOAT32 in capsys.readouterr().err
+
+
 def test_a_cold_run_says_it_is_compiling(tmp_path, monkeypatch, capsys):
     case = get_case("hydrostatic-tank")
     params = case.resolve("smoke", sets={"t_end": "0.005"})
-    monkeypatch.setattr(jit_cache, "is_warm", lambda root=None: False)
+    monkeypatch.setattr(jit_cache, "is_warm", lambda root=None, precision="float64": False)
     run_case(case, params, tmp_path / "cold", tier="smoke", progress=True)
     assert COMPILING_NOTE in capsys.readouterr().err
-    monkeypatch.setattr(jit_cache, "is_warm", lambda root=None: True)
+    monkeypatch.setattr(jit_cache, "is_warm", lambda root=None, precision="float64": True)
     run_case(case, params, tmp_path / "warm", tier="smoke", progress=True)
     assert COMPILING_NOTE not in capsys.readouterr().err
 
