@@ -8,8 +8,9 @@ and to an exact field evaluated at the particle positions.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
-from .kernels import w_array
+from .kernels import w, w_array
 
 
 def shepard_weights(
@@ -62,10 +63,50 @@ def surface_height(
     ys = np.arange(y_lo, y_hi + 0.5 * resolution, resolution)
     if len(near) == 0:
         return float("nan")
-    r = np.hypot(x[near][None, :] - x_gauge, y[near][None, :] - ys[:, None])
-    c = (w_array(r, h) * vol[near][None, :]).sum(axis=1)
-    above = np.flatnonzero((c[:-1] >= 0.5) & (c[1:] < 0.5))
-    if len(above) == 0:
-        return float("nan")
-    k = above[-1]
-    return float(ys[k] + (c[k] - 0.5) / (c[k] - c[k + 1]) * resolution)
+    order = np.argsort(y[near])
+    idx = near[order]
+    return _highest_half_crossing(
+        np.ascontiguousarray(x[idx]),
+        np.ascontiguousarray(y[idx]),
+        np.ascontiguousarray(vol[idx]),
+        x_gauge,
+        h,
+        ys,
+        resolution,
+    )
+
+
+@njit(cache=True)
+def _highest_half_crossing(
+    x: np.ndarray,
+    y: np.ndarray,
+    vol: np.ndarray,
+    x_gauge: float,
+    h: float,
+    ys: np.ndarray,
+    resolution: float,
+) -> float:
+    """The top-down scan of :func:`surface_height` over particles sorted by y: each sample sums
+    only the particles within 2h of it in y (a window that slides down with the samples), and
+    the scan stops at the first downward crossing of 1/2 from the top, which is the last one.
+    A probe sampled at every output time (a wave gauge) cost as much as a fifth of a small
+    scene's run as the dense samples x particles matrix this replaces."""
+    support = 2.0 * h
+    n = x.shape[0]
+    hi = n  # particles [lo, hi) lie within 2h of the current sample in y
+    lo = n
+    c_above = 0.0
+    for k in range(ys.shape[0] - 1, -1, -1):
+        yk = ys[k]
+        while hi > 0 and y[hi - 1] >= yk + support:
+            hi -= 1
+        lo = min(lo, hi)
+        while lo > 0 and y[lo - 1] > yk - support:
+            lo -= 1
+        c = 0.0
+        for j in range(lo, hi):
+            c += w(np.hypot(x[j] - x_gauge, y[j] - yk), h) * vol[j]
+        if k < ys.shape[0] - 1 and c >= 0.5 and c_above < 0.5:
+            return yk + (c - 0.5) / (c - c_above) * resolution
+        c_above = c
+    return np.nan
