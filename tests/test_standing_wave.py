@@ -49,3 +49,20 @@ def test_damped_cosine_fit_recovers_frequency_decay_and_offset_at_any_phase():
     assert fit["omega"] == pytest.approx(5.34, rel=1e-8)
     assert fit["drift"] == pytest.approx(-2.5e-4, rel=1e-6)
     assert abs(fit_damped_cosine(t, s, 5.3)["omega"] / 5.34 - 1.0) > 1e-3
+
+
+def test_the_fitted_decay_rate_does_not_move_with_the_last_bits_of_the_signal():
+    # A self-referenced metric must move only when the solver does. With curve_fit's forward
+    # differences and its default stopping step (1.5e-8) the fitted gamma of the standing
+    # wave's smoke gauge moved by 1e-7 when the signal moved by 1e-15 of itself; with the exact
+    # Jacobian and the fit run to its optimum, by 6e-12 (this noisy signal: 3e-12). Bound:
+    # 1e-10, a tenth of the gate's absolute tolerance of 1e-9.
+    from cases.catalogue.standing_wave.case import fit_damped_cosine
+
+    rng = np.random.default_rng(0)
+    t = np.linspace(0, 4, 401)
+    s = 0.007 * np.exp(-0.002 * t) * np.cos(5.37 * t) + 2e-4 * rng.standard_normal(t.size)
+    gamma = fit_damped_cosine(t, s, 5.3)["gamma"]
+    for _ in range(5):
+        moved = s * (1.0 + 1e-15 * rng.standard_normal(t.size))
+        assert abs(fit_damped_cosine(t, moved, 5.3)["gamma"] - gamma) < 1e-10

@@ -50,6 +50,10 @@ def zero_crossing_frequency(t: np.ndarray, s: np.ndarray) -> float:
     return math.pi / float(np.mean(np.diff(tc)))
 
 
+# Levenberg-Marquardt run to the optimum, not stopped at its default relative step of 1.5e-8
+TIGHT = {"xtol": 1e-14, "ftol": 1e-14}
+
+
 def fit_damped_cosine(
     t: np.ndarray, s: np.ndarray, omega_guess: float, *, drift: bool = False
 ) -> dict[str, float]:
@@ -71,13 +75,23 @@ def fit_damped_cosine(
     def model(tt: np.ndarray, a: float, g: float, w: float, ph: float, *c: float) -> np.ndarray:
         return a * np.exp(-g * tt) * np.cos(w * tt + ph) + c[0] + (c[1] * tt if drift else 0.0)
 
+    # the exact Jacobian, and the fit run to its optimum (TIGHT): with curve_fit's forward
+    # differences and default stop the fitted gamma moved by 1e-7 when the signal moved by
+    # 1e-15 of itself, so the metric measured the optimiser's stopping point, not the solver
+    # (now 6e-12, tests/test_standing_wave.py)
+    def jacobian(tt: np.ndarray, a: float, g: float, w: float, ph: float, *c: float) -> np.ndarray:
+        e = np.exp(-g * tt)
+        cos, sin = e * np.cos(w * tt + ph), e * np.sin(w * tt + ph)
+        columns = [cos, -tt * a * cos, -tt * a * sin, -a * sin, np.ones_like(tt)]
+        return np.column_stack(columns + [tt] * drift)
+
     # the start may be at any phase of the oscillation: start from four phases, keep the best
     best, best_cost = None, math.inf
     half_range = 0.5 * float(np.ptp(s))
     for phase in (0.0, 0.5 * math.pi, math.pi, 1.5 * math.pi):
         start = [half_range, 0.0, omega_guess, phase, float(np.mean(s))] + [0.0] * drift
         try:
-            p, _ = curve_fit(model, t, s, p0=start, maxfev=20000)
+            p, _ = curve_fit(model, t, s, p0=start, jac=jacobian, maxfev=20000, **TIGHT)
         except RuntimeError:
             continue
         cost = float(np.sum((model(t, *p) - s) ** 2))
