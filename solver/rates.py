@@ -142,10 +142,14 @@ def fluid_rates(
     wk: Workspace,
     nl: Csr,
     k: StageConstants,
+    members: np.ndarray,
     pore_member: np.ndarray,
     refresh_diffusion: bool,
 ) -> None:
-    """Rates ``wk.ax, ay, drho, drho_w`` (Eqs. 6, 17, §1.9b) and frozen D (module docstring)."""
+    """Rates ``wk.ax, ay, drho, drho_w`` (Eqs. 6, 17, §1.9b) and frozen D (module docstring).
+
+    ``members`` weighs the neighbours of the density diffusion sum (the integrator's array of
+    ones), ``pore_member`` those of the pore water's."""
     kind, wet, rho, rho_w = pt.kind, pt.wet, pt.rho, pt.rho_w
     diffusion = wk.diffusion  # written arrays one per line (see solver.state)
     diffusion_w = wk.diffusion_w
@@ -161,7 +165,6 @@ def fluid_rates(
     field_w, pore_grad_x, pore_grad_y = wk.field_w, wk.pore_grad_x, wk.pore_grad_y
     corrected = is_corrected(mode)
     ghost_form, same_phase_form = diffusion_sets(mode)
-    ones = np.ones_like(pore_member)
     correction = corrected_pressure or corrected_divergence
     for i in prange(nl.start.shape[0] - 1):  # the owned particles
         if kind[i] != KIND_FLUID:
@@ -178,7 +181,7 @@ def fluid_rates(
         dsum = dsum_w = 0.0
         if diffuse:
             dsum = _diffusion_sum(
-                pt, nl, h, i, field, grad_x, grad_y, ones, ghost_form, same_phase_form, corrected
+                pt, nl, h, i, field, grad_x, grad_y, members, ghost_form, same_phase_form, corrected
             )
         if diffuse_w:
             dsum_w = _diffusion_sum(
@@ -190,7 +193,7 @@ def fluid_rates(
         if refresh_diffusion:
             diffusion[i] = dcoef * dsum if diffuse else 0.0
         fx, fy = vsx, vsy
-        if corrected_pressure or corrected_divergence:
+        if correction:
             l11, l12, l22 = guarded_inverse(b11, b12, b22)
             if corrected_pressure:
                 fx -= l11 * gpx + l12 * gpy

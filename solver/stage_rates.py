@@ -117,7 +117,7 @@ def evaluate_rates(it: RK4Integrator, first_stage: bool) -> None:
     if first_stage:
         _frozen_diffusion_inputs(it)
     pt, nl = it.full.arrays(), it.neighbours.csr
-    fluid_rates(pt, it.work, nl, it.constants, it.pore_member, first_stage)
+    fluid_rates(pt, it.work, nl, it.constants, it.members, it.pore_member, first_stage)
     if it.wall_traction and not it.split_viscosity:
         wall_traction(it, it.work.ax, it.work.ay)
 
