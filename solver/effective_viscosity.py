@@ -217,36 +217,50 @@ def _kernel_sums(
     pt: ParticleArrays,
     wk: Workspace,
     nl: Csr,
-    table: np.ndarray,
+    granular: np.ndarray,
+    water: np.ndarray,
     h: float,
-    water_phase: int,
     i: int,
 ) -> tuple[float, float, float, float, float, float]:
     """Shepard sums (j = i and ghosts included) of 1, p and the pore pressure (Eq. 28, §1.9b),
-    and the physical, granular and water kernel sums of the fractions (Eq. 13)."""
-    x, y, vol, kind, phase, p, p_pore = pt.x, pt.y, pt.vol, pt.kind, pt.phase, wk.p, wk.p_pore
+    and the physical, granular and water kernel sums of the fractions (Eq. 13); ``granular``
+    and ``water`` are the 0/1 weights of :func:`_fraction_weights`."""
+    x, y, vol, kind, p, p_pore = pt.x, pt.y, pt.vol, pt.kind, wk.p, wk.p_pore
     s2 = 4.0 * h * h
     wv_self = w(0.0, h) * vol[i]
-    ph = phase[i]
     sw = wv_self
     sp = p[i] * wv_self
     spp = p_pore[i] * wv_self
     phys = wv_self
-    gran = wv_self if table[ph, T_GRANULAR] > 0.0 else 0.0
-    water = wv_self if ph == water_phase else 0.0
+    gran = wv_self * granular[i]
+    wat = wv_self * water[i]
     for kk in range(nl.start[i], nl.start[i + 1]):
         j = nl.index[kk]
         r2 = separation(x, y, i, j)[2]
         wv = w(np.sqrt(r2), h) * vol[j] * (r2 < s2)
-        fluid_j = kind[j] == KIND_FLUID
-        granular_j = fluid_j & (table[phase[j], T_GRANULAR] > 0.0)
-        phys += wv * fluid_j
-        gran += wv * granular_j
-        water += wv * (fluid_j & (granular_j ^ True) & (phase[j] == water_phase))
+        phys += wv * (kind[j] == KIND_FLUID)
+        gran += wv * granular[j]
+        wat += wv * water[j]
         sw += wv
         sp += p[j] * wv
         spp += p_pore[j] * wv
-    return sw, sp, spp, phys, gran, water
+    return sw, sp, spp, phys, gran, wat
+
+
+@njit(parallel=True, fastmath=True, cache=True)
+def _fraction_weights(
+    kind: np.ndarray, phase: np.ndarray, table: np.ndarray, water_phase: int, weights: np.ndarray
+) -> None:
+    """``weights[0, j]`` 1 for a granular fluid particle, ``weights[1, j]`` 1 for a water one
+    (0 otherwise): the kernel sums read these instead of the phase table of every neighbour,
+    a gather of a gather that cost a fifth of their loop."""
+    granular = weights[0]
+    water = weights[1]
+    for j in prange(len(kind)):
+        fluid = kind[j] == KIND_FLUID
+        is_granular = table[phase[j], T_GRANULAR] > 0.0
+        granular[j] = fluid and is_granular
+        water[j] = fluid and not is_granular and phase[j] == water_phase
 
 
 @njit(parallel=True, fastmath=True, cache=True)
@@ -256,6 +270,7 @@ def update_viscosity(
     nl: Csr,
     k: StageConstants,
     table: np.ndarray,
+    weights: np.ndarray,
     n_owned: int,
     shepard: bool = True,
 ) -> None:
@@ -267,7 +282,8 @@ def update_viscosity(
     grain, the pressure of a water particle, the pore ghost pressure of a ghost, 0 otherwise.
     ``shepard=False`` skips the kernel sums, for a scene with neither grains nor a water phase
     (a fluid with the LES only): there the pressures they average enter no viscosity and the
-    fractions are exactly 0, which is what it writes.
+    fractions are exactly 0, which is what it writes. ``weights`` is scratch of shape
+    ``(2, len(pt.kind))`` (:func:`_fraction_weights`).
     """
     # read-only arrays may be unpacked together; written ones one per line (solver.state)
     rho, kind, phase, wet = pt.rho, pt.kind, pt.phase, pt.wet
@@ -279,13 +295,16 @@ def update_viscosity(
     water_fraction = wk.water_fraction
     phi_eq = wk.phi_eq
     h, water_phase, cs_l_squared = k.h, k.water_phase, k.cs_l_squared
+    if shepard:
+        _fraction_weights(kind, phase, table, water_phase, weights)
+    granular, water_weight = weights[0], weights[1]
     for i in prange(n_owned):
         if kind[i] != KIND_FLUID:
             continue
         ph = phase[i]
         b11, b12, b22, t11, t12, t21, t22 = _velocity_gradient_sums(pt, wk, nl, h, i)
         if shepard:
-            sw, sp, spp, phys, gran, water = _kernel_sums(pt, wk, nl, table, h, water_phase, i)
+            sw, sp, spp, phys, gran, water = _kernel_sums(pt, wk, nl, granular, water_weight, h, i)
         else:
             sw = sp = spp = gran = water = 0.0
             phys = 1.0

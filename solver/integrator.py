@@ -191,8 +191,11 @@ class RK4Integrator:
         self.work = Workspace.allocate(len(particles), numerics.float_dtype)
         self.members = np.ones(len(particles), np.uint8)
         self.pore_member = np.zeros(len(particles), np.uint8)
+        self.fraction_weights = np.zeros((2, len(particles)))
         self.surface = np.full(1, -np.inf)
         self.rkl2: Rkl2Arrays | None = None
+        # the viscous pair coefficients of the current RKL2 substep, one per neighbour entry
+        self.viscous_pairs = np.zeros(0, numerics.float_dtype)
         self.rkl2_stage_counts: Counter = Counter()
         self.coupler = (
             RigidCoupler(bodies, particles, physics.gravity_m_s2, body_states, body_rates)
@@ -286,6 +289,7 @@ class RK4Integrator:
             self.work = Workspace.allocate(len(self.full), num.float_dtype)
             self.members = np.ones(len(self.full), np.uint8)
             self.pore_member = np.zeros(len(self.full), np.uint8)
+            self.fraction_weights = np.zeros((2, len(self.full)))
         full = self.full
         self.neighbours = build_neighbour_list(
             full.x,

@@ -27,6 +27,7 @@ from .super_time_stepping import (
     rkl2_coefficients,
     rkl2_combine,
     rkl2_stages,
+    viscous_pair_coefficients,
     viscous_rates,
 )
 from .walls import update_ghosts
@@ -76,7 +77,8 @@ def prepare(it: RK4Integrator, viscosity: bool = True) -> None:
         it.refresh(pt.u, pt.v, pt.rho, pt.vol, wk.p, wk.p_pore, pt.rho_w)
     ghosts(it)
     if it.viscosity_pass and viscosity:
-        update_viscosity(pt.arrays(), wk, it.neighbours.csr, k, it.table, n, it.viscosity_shepard)
+        nl, weights = it.neighbours.csr, it.fraction_weights
+        update_viscosity(pt.arrays(), wk, nl, k, it.table, weights, n, it.viscosity_shepard)
         it.refresh(pt.eta)
 
 
@@ -132,8 +134,8 @@ def wall_traction(it: RK4Integrator, ax: np.ndarray, ay: np.ndarray) -> None:
 def viscous_substep(it: RK4Integrator, tau: float) -> int:
     """Advance the velocities by ``du/dt = L(u)`` over ``tau`` with RKL2; returns s.
 
-    Positions, densities and viscosities are frozen (one viscosity pass at the start); the
-    ghosts' viscous velocities follow every stage.
+    Positions, densities and viscosities are frozen (one viscosity pass and one pass for the
+    viscous pair coefficients at the start); the ghosts' viscous velocities follow every stage.
     """
     pt, k, n = it.full, it.constants, it.n_owned
     prepare(it)
@@ -149,9 +151,13 @@ def viscous_substep(it: RK4Integrator, tau: float) -> int:
         it.rkl2 = Rkl2Arrays.allocate(len(pt), it.numerics.float_dtype)
     st = it.rkl2
     nl = it.neighbours.csr
+    if len(it.viscous_pairs) != len(nl.index):
+        it.viscous_pairs = np.zeros(len(nl.index), it.numerics.float_dtype)
+    pairs = it.viscous_pairs
+    viscous_pair_coefficients(pt.arrays(), nl, k, pairs, n)
     st.u0[:] = pt.u
     st.v0[:] = pt.v
-    viscous_rates(pt.arrays(), it.work, nl, k, st.l0x, st.l0y, n)
+    viscous_rates(pt.arrays(), it.work, nl, pairs, st.l0x, st.l0y, n)
     if it.wall_traction:
         wall_traction(it, st.l0x, st.l0y)
     # Y1 = Y0 + mu~_1 tau L(Y0)
@@ -163,7 +169,7 @@ def viscous_substep(it: RK4Integrator, tau: float) -> int:
         # positions and densities are frozen over the substep: only the ghosts' viscous
         # velocities follow the new fluid velocities
         ghosts(it)
-        viscous_rates(pt.arrays(), it.work, nl, k, st.l1x, st.l1y, n)
+        viscous_rates(pt.arrays(), it.work, nl, pairs, st.l1x, st.l1y, n)
         if it.wall_traction:
             wall_traction(it, st.l1x, st.l1y)
         st.u1[:], st.v1[:] = pt.u, pt.v

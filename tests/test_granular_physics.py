@@ -191,7 +191,8 @@ def _viscosity_pass(
     # every particle shows the pass its velocity in wk.uvx (walls.update_ghosts fills it)
     wk = Workspace.allocate(n)._replace(p=np.full(n, p), uvx=pt.u.copy(), uvy=pt.v.copy())
     k = _constants(h=h, water_phase=-1, cs_l_squared=cs_l_squared)
-    update_viscosity(pt, wk, nl.csr, k, phase_table([phase], -1), n, shepard)
+    table, weights = phase_table([phase], -1), np.zeros((2, n))
+    update_viscosity(pt, wk, nl.csr, k, table, weights, n, shepard)
     out = {"eta": pt.eta, "gdot": pt.gdot, "pe": pt.pe, "phi_p": pt.phi_p}
     margin = 2.0 * h
     interior = (x > margin) & (x < 0.2 - margin) & (y > margin) & (y < 0.2 - margin)
