@@ -55,7 +55,7 @@ DEVIATIONS: tuple[Deviation, ...] = (
         "Grilli trade study: profile error and wall time of explicit and RKL2 at the same dx "
         "(report section 'Accuracy against cost')",
         "§4.1",
-        lambda r: _p(r).get("viscous_integrator") == "rkl2",
+        lambda r: _p(r).get("viscous_integrator") in ("rkl2", "rkl2_merged"),
     ),
     Deviation(
         "free-surface-detector",

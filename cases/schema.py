@@ -158,9 +158,10 @@ Top level
 ``h_over_dx`` (kernel length over spacing), ``viscous_regularisation`` (eps of ``r^2 + eps h^2`` in
 the viscous term), ``max_energy_growth`` (the energy check's bound, a fraction of ``M |g| H``),
 ``max_mach`` (the speed check's bound, in c0), ``on_wall_penetration``, ``viscous_integrator``
-(``"explicit"`` or ``"rkl2"``), ``pressure_gradient`` (``"symmetric"`` or ``"corrected"``),
-``velocity_divergence`` (``"plain"`` or ``"corrected"``), ``precision`` (``"float64"`` or
-``"float32"``, the storage of all particle arrays but the positions): defaults and meaning those of
+(``"explicit"``, ``"rkl2"`` or ``"rkl2_merged"``), ``pressure_gradient`` (``"symmetric"`` or
+``"corrected"``), ``velocity_divergence`` (``"plain"`` or ``"corrected"``), ``precision``
+(``"float64"`` or ``"float32"``, the storage of all particle arrays but the positions): defaults
+and meaning those of
 ``solver.config.Numerics`` (1.25, 1.0, 0.1, 0.1, 2.0, 0.01, 5e-3, 1.0, ``"warn"``, ``"explicit"``,
 ``"symmetric"``, ``"plain"``, ``"float64"``); ``density_diffusion`` (one of
 ``solver.config.DIFFUSION_FORMS``, default that of ``Physics``: ``"incremental_same_phase"``);

@@ -94,10 +94,15 @@ class Shifting(enum.IntEnum):
 
 class ViscousIntegrator(enum.IntEnum):
     """ "explicit": the viscous term inside RK4, under the step limit of Eq. 34 (the reference);
-    "rkl2": Runge-Kutta-Legendre super-time-stepping of the viscous term, Strang-split."""
+    "rkl2": Runge-Kutta-Legendre super-time-stepping of the viscous term, Strang-split;
+    "rkl2_merged": the same splitting with the trailing half step of one step and the leading
+    half of the next merged into one RKL2 substep between sample times (one viscosity pass and
+    one RKL2 sequence per step instead of two: faster, and less accurate where the RKL2
+    error of the substep dominates; solver.super_time_stepping)."""
 
     EXPLICIT = 0
     RKL2 = 1
+    RKL2_MERGED = 2
 
 
 class PressureGradient(enum.IntEnum):

@@ -173,7 +173,9 @@ class RK4Integrator:
         self.phases = list(phases)
         self.shifting = shifting or ShiftingParameters()
         self.shifting_mode = physics.shifting_code
-        self.split_viscosity = numerics.viscous_integrator_code == ViscousIntegrator.RKL2
+        code = numerics.viscous_integrator_code
+        self.split_viscosity = code in (ViscousIntegrator.RKL2, ViscousIntegrator.RKL2_MERGED)
+        self.merge_viscous = code == ViscousIntegrator.RKL2_MERGED
         self.segments = segment_table(list(walls)) if walls else np.zeros((0, 8))
         self._granular_phases(physics, particles)
         # the friction boundary of SPEC §2.5: on, and by the traction method (solver.friction)
@@ -194,6 +196,9 @@ class RK4Integrator:
         self.fraction_weights = np.zeros((2, len(particles)))
         self.surface = np.full(1, -np.inf)
         self.rkl2: Rkl2Arrays | None = None
+        # the trailing viscous half step of the last split step, deferred to be merged with
+        # the next step's leading one (step(defer_viscous=True)); 0 when synchronised
+        self.pending_viscous_s = 0.0
         # the viscous pair coefficients of the current RKL2 substep, one per neighbour entry
         self.viscous_pairs = np.zeros(0, numerics.float_dtype)
         self.rkl2_stage_counts: Counter = Counter()
@@ -364,21 +369,37 @@ class RK4Integrator:
             return dt_cap, "output"
         return dt, limiter
 
-    def step(self, dt_cap: float) -> tuple[float, str]:
+    def step(self, dt_cap: float, defer_viscous: bool = False) -> tuple[float, str]:
         """One RK4 step with ``dt = min(stable dt, dt_cap)``, then the post-step corrections
         (friction boundary, shifting, wetting; SPEC §4.1 steps 6-8); returns (dt, limiter).
 
-        With RKL2 the step is ``V(dt/2) A(dt) V(dt/2)`` (:mod:`solver.super_time_stepping`).
+        With RKL2 the step is ``V(dt/2) A(dt) V(dt/2) P`` (:mod:`solver.super_time_stepping`;
+        P the post-step corrections). With ``rkl2_merged`` and ``defer_viscous`` it is
+        ``V(dt/2) A(dt) P`` with the trailing ``V(dt/2)`` left pending, to be merged with the
+        next step's leading half into one substep of ``(dt_n + dt_(n+1))/2`` (Strang
+        splitting's first-same-as-last); a step that ends at ``dt_cap`` (a sample time) and
+        :meth:`synchronise` apply it, so that the state is complete wherever it is read.
         """
         split = self.split_viscosity
         if split:
             dt_split, limiter_split = self.split_dt(dt_cap)
-            self.viscous_substep(0.5 * dt_split)
+            self.viscous_substep(self.pending_viscous_s + 0.5 * dt_split)
+            self.pending_viscous_s = 0.0
         dt, limiter = self._rk4(dt_cap, (dt_split, limiter_split) if split else None)
-        if split:
+        if split and not (defer_viscous and self.merge_viscous):
             self.viscous_substep(0.5 * dt)
+        elif split:
+            self.pending_viscous_s = 0.5 * dt
         self.post_step(dt)
+        if limiter == "output":
+            self.synchronise()
         return dt, limiter
+
+    def synchronise(self) -> None:
+        """Apply a deferred viscous half step (:meth:`step`), if one is pending."""
+        if self.pending_viscous_s > 0.0:
+            self.viscous_substep(self.pending_viscous_s)
+            self.pending_viscous_s = 0.0
 
     def _rk4(self, dt_cap: float, split: tuple[float, str] | None) -> tuple[float, str]:
         """The four RK4 stages; ``split`` is the step of the split scheme (None: explicit).

@@ -209,7 +209,7 @@ class CheckpointError(ConfigError):
 
 
 # Bumped whenever the arrays or metadata a checkpoint holds change meaning.
-CHECKPOINT_FORMAT = 3
+CHECKPOINT_FORMAT = 4
 
 
 @dataclass(frozen=True)
@@ -357,6 +357,8 @@ def _checkpoint_payload(
             "limiters": dict(summary.limiters),
         },
         "monitor": {"e0": monitor.e0, "scale": monitor.scale, "body_energy": monitor.body_energy},
+        # a deferred viscous half step (RK4Integrator.step) is part of the state
+        "pending_viscous_s": integ.pending_viscous_s,
         "observers": obs_meta,
     }
     return arrays, meta
@@ -436,6 +438,7 @@ def _resume_integrator(saved: Checkpoint, integ: RK4Integrator) -> None:
             nb = len(integ.coupler.bodies)
             integ.coupler.offsets = [a[f"body{b}.offsets"].copy() for b in range(nb)]
             integ.coupler.normals = [a[f"body{b}.normals"].copy() for b in range(nb)]
+        integ.pending_viscous_s = float(saved.meta["pending_viscous_s"])
     except (KeyError, ValueError) as err:
         raise CheckpointError(f"checkpoint {saved.path} is incomplete: {err!r}") from err
 
@@ -724,7 +727,7 @@ def simulate(
         while k_next < len(times):
             target = times[k_next]
             t_start = t
-            dt, limiter = integ.step(target - t)
+            dt, limiter = integ.step(target - t, defer_viscous=True)
             step += 1
             t += dt
             if limiter == "output" or abs(t - target) <= 1e-9 * max(1.0, target):
@@ -735,6 +738,7 @@ def simulate(
                 monitor.body_energy = coupler.energy()
             _after_step(scene, integ, monitor, seg, penetrated, summary, t, step, progress)
             if t == target:
+                integ.synchronise()
                 sample(t, step)
                 k_next += 1
             prog(t, step, dt, limiter, integ.particles.n_fluid)

@@ -3,12 +3,20 @@
 
 Stiff viscosity (a granular cap eta_max of 1e3 Pa s) limits the explicit step to
 ``0.125 h^2 / nu`` (Eq. 34), 30-170 times below the acoustic step (SPEC §4.2, §5.6). Here a step
-of the acoustic/force limit is taken as ``V(dt/2) A(dt) V(dt/2)``: A is RK4 without the viscous
-term, V advances ``du/dt = L(u)`` (the Morris viscous operator of Eq. 17, positions, densities and
-viscosities frozen over the half step) by an s-stage RKL2 scheme, which is second-order and
-stable for ``tau <= dt_explicit (s^2 + s - 2)/4``. The stage count follows from the ratio of the
-half step to the explicit viscous step. The splitting error is second order in dt; the frozen
-viscosity makes the mu(I) nonlinearity lag by at most half a step.
+of the acoustic/force limit is taken as ``V(dt/2) A(dt) V(dt/2)``: A is RK4 without the
+viscous term (the post-step corrections follow), V advances
+``du/dt = L(u)`` (the Morris viscous operator of Eq. 17, positions, densities and viscosities
+frozen over the substep) by an s-stage RKL2 scheme, which is second-order and stable for
+``tau <= dt_explicit (s^2 + s - 2)/4``. The stage count follows from the ratio of the substep to
+the explicit viscous step. The splitting error is second order in dt; the frozen viscosity
+makes the mu(I) nonlinearity lag by at most half a step. The option ``rkl2_merged`` merges,
+between sample times, the trailing half step with the next leading one, ``V(dt_n/2)
+V(dt_(n+1)/2) -> V((dt_n + dt_(n+1))/2)`` (first-same-as-last,
+:meth:`solver.integrator.RK4Integrator.step`): the same splitting with one viscosity pass and
+one RKL2 sequence per step instead of two, but each substep twice as long, so that the RKL2
+error of a substep and the lag of the frozen viscosity grow, and with the post-step
+corrections (friction boundary, shifting) before the merged substep instead of after the
+trailing half: measured in docs/performance.md.
 """
 
 from __future__ import annotations

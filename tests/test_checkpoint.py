@@ -74,11 +74,11 @@ def records(observers):
     ]
 
 
-def standing_wave():
+def standing_wave(integrator="rkl2"):
     # moving water: by the checkpoint its particles have left the order of their last cell
     # sort; RKL2: the first split step after the resume reads the saved rates
     case = get_case("standing-wave")
-    return case.build(case.resolve("smoke", sets={"viscous_integrator": "rkl2"}))
+    return case.build(case.resolve("smoke", sets={"viscous_integrator": integrator}))
 
 
 def floating_box():
@@ -120,6 +120,37 @@ def test_a_resumed_run_repeats_the_uninterrupted_run_bit_for_bit(make_scene, t_e
             saved["particles.x"], saved["particles.y"], part.bounds, num.support_m * (1 + num.skin)
         )
         assert not np.array_equal(order, np.arange(len(order)))
+
+
+def test_a_checkpoint_between_samples_carries_the_deferred_viscous_half_step(tmp_path):
+    # samples 20 ms apart, about 9 steps: between them a split step of rkl2_merged leaves its
+    # trailing viscous half step pending (RK4Integrator.step), and the checkpoint before the
+    # interruption is written with one pending; a resume that dropped it would differ
+    t_end = 0.1
+    times = np.linspace(0.0, t_end, 6)
+
+    def observers():
+        return [PressureProbes({"P": (0.05, 0.02)}, times), ModeAmplitude(2.0 * np.pi / 0.1, times)]
+
+    ref, ref_obs = standing_wave("rkl2_merged"), observers()
+    simulate(ref, t_end, ref_obs, progress=False)
+    ck = tmp_path / "run.npz"
+    with pytest.raises(KeyboardInterrupt):
+        simulate(
+            standing_wave("rkl2_merged"),
+            t_end,
+            observers(),
+            progress=False,
+            checkpointing=Checkpointing(str(ck), EVERY_STEP_S),
+            on_sample=interrupt_after(4),
+        )
+    assert read_checkpoint(ck).meta["pending_viscous_s"] > 0.0
+    part, part_obs = standing_wave("rkl2_merged"), observers()
+    simulate(part, t_end, part_obs, progress=False, resume_from=ck)
+    for a, b in zip(ref_obs, part_obs, strict=True):
+        pd.testing.assert_frame_equal(a.frame(), b.frame(), check_exact=True)
+    for f in fields(ParticleSet):
+        assert np.array_equal(getattr(ref.particles, f.name), getattr(part.particles, f.name))
 
 
 def test_a_resumed_case_run_equals_the_uninterrupted_one(tmp_path, monkeypatch):
