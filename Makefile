@@ -5,7 +5,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed-stamp
 TIER ?= standard
 
-.PHONY: venv browser test validate check report bench trade-precision lint list clean
+.PHONY: venv browser test validate check report bench trade-precision trade-viscous lint list clean
 
 $(STAMP): pyproject.toml constraints.txt
 	$(PY) -m venv $(VENV)
@@ -59,6 +59,15 @@ trade-precision: $(STAMP)
 	$(BIN)/landslide-vv trade grilli-submerged --name precision --tier standard \
 	  --grid precision=float64,float32 --reference precision=float64 \
 	  --set viscous_integrator=rkl2 --set x_end=1.2 --set t_end=0.32 --dx 0.008 0.004
+
+# the three viscous integrators (explicit, rkl2, rkl2_merged): Poiseuille's error against the
+# exact profile, and the Grilli slide (cut tank, to 0.32 s) against the rkl2 run at 4 mm
+trade-viscous: $(STAMP)
+	$(BIN)/landslide-vv trade poiseuille --name viscous-integrator \
+	  --grid viscous_integrator=explicit,rkl2,rkl2_merged --reference viscous_integrator=explicit
+	$(BIN)/landslide-vv trade grilli-submerged --name viscous-integrator --tier standard \
+	  --grid viscous_integrator=rkl2,rkl2_merged --reference viscous_integrator=rkl2 \
+	  --set x_end=1.2 --set t_end=0.32 --dx 0.008 0.004
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

@@ -3,12 +3,13 @@
 Writes ``reports/bench.json`` with ``particle_stage_updates_per_s`` and ``pair_interactions_per_s``
 keyed by thread count (a contract read by other tools), plus the full-step wall time and the
 wall time per simulated second of the Grilli slide at dx = 8 mm (eta_max = 1e3 Pa s) with the
-explicit and the RKL2 viscous integrator (``grilli_wall_s_per_simulated_s``), and the step
-profiles of the Grilli slide and the Heinrich wedge at the standard tier (``step_profiles``,
-:mod:`benchmarks.step_profile`), with the Grilli step cost per fluid particle
-(``grilli_step_us_per_particle``, keyed by thread count). The two stages are timed again with
-float32 storage (``particle_stage_updates_per_s_float32`` and ``..._frozen_diffusion_float32``,
-Numerics.precision) on the same lattice.
+explicit, the RKL2 and the merged RKL2 viscous integrator (``grilli_wall_s_per_simulated_s``),
+and the step profiles of the Grilli slide (rkl2 and rkl2_merged) and the Heinrich wedge at the
+standard tier (``step_profiles``, :mod:`benchmarks.step_profile`), with the Grilli step cost per
+fluid particle (``grilli_step_us_per_particle``, rkl2, and
+``grilli_step_us_per_particle_rkl2_merged``, keyed by thread count). The two stages are timed
+again with float32 storage (``particle_stage_updates_per_s_float32`` and
+``..._frozen_diffusion_float32``, Numerics.precision) on the same lattice.
 
 Each timing is repeated: the rates above come from the fastest repeat (the machine's capacity,
 least disturbed by other work); ``timings`` holds the minimum, median and maximum of every one
@@ -68,12 +69,20 @@ def plain_loop(integ):
     )
 
 
-# (case, --set values, warm-up and profiled window in simulated s) of the step profiles: the
-# Grilli slide with RKL2 (the issue-19 target) and the Heinrich wedge (a rigid body in water)
+# (label in bench.json, case, --set values, warm-up in simulated s) of the step profiles: the
+# Grilli slide with RKL2 (the issue-19 target) and with merged RKL2 half steps, and the Heinrich
+# wedge (a rigid body in water); each profiles PROFILE_WINDOW_S of simulated time
 PROFILED_STEPS = (
-    ("grilli-submerged", {"viscous_integrator": "rkl2"}, GRILLI_WINDOW_S[0], 0.05),
-    ("heinrich-wedge", {}, 0.1, 0.05),
+    ("grilli-submerged", "grilli-submerged", {"viscous_integrator": "rkl2"}, GRILLI_WINDOW_S[0]),
+    (
+        "grilli-submerged, rkl2_merged",
+        "grilli-submerged",
+        {"viscous_integrator": "rkl2_merged"},
+        GRILLI_WINDOW_S[0],
+    ),
+    ("heinrich-wedge", "heinrich-wedge", {}, 0.1),
 )
+PROFILE_WINDOW_S = 0.05
 
 # repeats of each timing: the stage is timed more often than the step, which costs four stages
 STAGE_REPEATS, STEP_REPEATS = 7, 5
@@ -157,7 +166,7 @@ def main() -> None:
         )
     out.update(float32_stage_rates(n_fluid, sorted({1, min(2, max_threads)})))
     out["grilli_wall_s_per_simulated_s"] = {}
-    for integrator in ("explicit", "rkl2"):
+    for integrator in ("explicit", "rkl2", "rkl2_merged"):
         per_s, limiters = grilli_cost(integrator)
         out["grilli_wall_s_per_simulated_s"][integrator] = per_s
         print(
@@ -167,12 +176,16 @@ def main() -> None:
     gain = out["grilli_wall_s_per_simulated_s"]
     print(f"RKL2 speed-up at this dx: {gain['explicit'] / gain['rkl2']:.2f}x")
     out["step_profiles"] = {}
-    for name, sets, warm_s, window_s in PROFILED_STEPS:
-        prof = profile_step(name, "standard", sets, warm_s, window_s)
-        out["step_profiles"][name] = prof.as_json()
+    for label, name, sets, warm_s in PROFILED_STEPS:
+        prof = profile_step(name, "standard", sets, warm_s, PROFILE_WINDOW_S)
+        out["step_profiles"][label] = prof.as_json()
         print_profile(prof)
-    grilli = out["step_profiles"]["grilli-submerged"]
-    out["grilli_step_us_per_particle"] = {str(grilli["threads"]): grilli["us_per_particle_step"]}
+    for key, label in (
+        ("grilli_step_us_per_particle", "grilli-submerged"),
+        ("grilli_step_us_per_particle_rkl2_merged", "grilli-submerged, rkl2_merged"),
+    ):
+        prof = out["step_profiles"][label]
+        out[key] = {str(prof["threads"]): prof["us_per_particle_step"]}
     path = Path(__file__).resolve().parent.parent / "reports" / "bench.json"
     write_json_atomic(path, out)
     append_history(out)

@@ -94,6 +94,8 @@ def section(path: Path = BENCH_HISTORY) -> str:
             row[f"Grilli 8 mm {integrator} (wall s / sim s)"] = f"{per_s:.0f}"
         for threads, us in r.get("grilli_step_us_per_particle", {}).items():
             row[f"Grilli step (us / particle), {threads} thr"] = f"{us:.2f}"
+        for threads, us in r.get("grilli_step_us_per_particle_rkl2_merged", {}).items():
+            row[f"Grilli step, rkl2_merged (us / particle), {threads} thr"] = f"{us:.2f}"
         row["machine"] = html.escape(str(r.get("machine", {}).get("platform", "")))
         rows.append(row)
     return (
