@@ -60,13 +60,16 @@ trade-precision: $(STAMP)
 	  --grid precision=float64,float32 --reference precision=float64 \
 	  --set viscous_integrator=rkl2 --set x_end=1.2 --set t_end=0.32 --dx 0.008 0.004
 
-# the three viscous integrators (explicit, rkl2, rkl2_merged): Poiseuille's error against the
-# exact profile, and the Grilli slide (cut tank, to 0.32 s) against the rkl2 run at 4 mm
+# the three viscous integrators (explicit, rkl2, rkl2_merged) and the two splits of the split
+# ones (rebalanced, strang): Poiseuille's error against the exact profile, and the Grilli slide
+# (cut tank, to 0.32 s) against the rebalanced rkl2 run at 4 mm
 trade-viscous: $(STAMP)
 	$(BIN)/landslide-vv trade poiseuille --name viscous-integrator \
-	  --grid viscous_integrator=explicit,rkl2,rkl2_merged --reference viscous_integrator=explicit
+	  --grid viscous_integrator=explicit,rkl2,rkl2_merged --grid viscous_split=rebalanced,strang \
+	  --reference viscous_integrator=explicit --reference viscous_split=rebalanced
 	$(BIN)/landslide-vv trade grilli-submerged --name viscous-integrator --tier standard \
-	  --grid viscous_integrator=rkl2,rkl2_merged --reference viscous_integrator=rkl2 \
+	  --grid viscous_integrator=rkl2,rkl2_merged --grid viscous_split=rebalanced,strang \
+	  --reference viscous_integrator=rkl2 --reference viscous_split=rebalanced \
 	  --set x_end=1.2 --set t_end=0.32 --dx 0.008 0.004
 
 lint: $(STAMP)

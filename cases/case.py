@@ -215,6 +215,7 @@ NUMERIC_PARAMETERS = {
     "max_density_deviation": "max_density_deviation",
     "on_wall_penetration": "on_wall_penetration",
     "viscous_integrator": "viscous_integrator",
+    "viscous_split": "viscous_split",
     "viscous_regularisation": "viscous_regularisation",
     "h_over_dx": "h_over_dx",
     "pressure_gradient": "pressure_gradient",

@@ -158,12 +158,13 @@ Top level
 ``h_over_dx`` (kernel length over spacing), ``viscous_regularisation`` (eps of ``r^2 + eps h^2`` in
 the viscous term), ``max_energy_growth`` (the energy check's bound, a fraction of ``M |g| H``),
 ``max_mach`` (the speed check's bound, in c0), ``on_wall_penetration``, ``viscous_integrator``
-(``"explicit"``, ``"rkl2"`` or ``"rkl2_merged"``), ``pressure_gradient`` (``"symmetric"`` or
-``"corrected"``), ``velocity_divergence`` (``"plain"`` or ``"corrected"``), ``precision``
-(``"float64"`` or ``"float32"``, the storage of all particle arrays but the positions): defaults
-and meaning those of
-``solver.config.Numerics`` (1.25, 1.0, 0.1, 0.1, 2.0, 0.01, 5e-3, 1.0, ``"warn"``, ``"explicit"``,
-``"symmetric"``, ``"plain"``, ``"float64"``); ``density_diffusion`` (one of
+(``"explicit"``, ``"rkl2"`` or ``"rkl2_merged"``), ``viscous_split`` (``"rebalanced"`` or
+``"strang"``: how a split viscous step couples its substeps), ``pressure_gradient``
+(``"symmetric"`` or ``"corrected"``), ``velocity_divergence`` (``"plain"`` or ``"corrected"``),
+``precision`` (``"float64"`` or ``"float32"``, the storage of all particle arrays but the
+positions): defaults and meaning those of ``solver.config.Numerics`` (1.25, 1.0, 0.1, 0.1, 2.0,
+0.01, 5e-3, 1.0, ``"warn"``, ``"explicit"``, ``"rebalanced"``, ``"symmetric"``, ``"plain"``,
+``"float64"``); ``density_diffusion`` (one of
 ``solver.config.DIFFUSION_FORMS``, default that of ``Physics``: ``"incremental_same_phase"``);
 ``viscous_wall`` (``"free_slip"`` (default) or ``"no_slip"``); ``settle_time`` (s >= 0, default 0:
 off) and ``settle_interval`` (s > 0, default 0.02): a damped settle before t = 0 (``cases.settle``):
@@ -335,6 +336,7 @@ from solver.config import (
     SHIFTING_MODES,
     VELOCITY_DIVERGENCES,
     VISCOUS_INTEGRATORS,
+    VISCOUS_SPLITS,
     VISCOUS_WALLS,
     WALL_PENETRATION_POLICIES,
     ConfigError,
@@ -1145,6 +1147,7 @@ def _read_numerics(top: _Table, params: _Parameters) -> dict[str, Tier]:
         ("viscous_wall", Physics, VISCOUS_WALLS),
         ("on_wall_penetration", Numerics, WALL_PENETRATION_POLICIES),
         ("viscous_integrator", Numerics, VISCOUS_INTEGRATORS),
+        ("viscous_split", Numerics, VISCOUS_SPLITS),
         ("pressure_gradient", Numerics, PRESSURE_GRADIENTS),
         ("velocity_divergence", Numerics, VELOCITY_DIVERGENCES),
         ("precision", Numerics, PRECISIONS),

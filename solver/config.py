@@ -105,6 +105,15 @@ class ViscousIntegrator(enum.IntEnum):
     RKL2_MERGED = 2
 
 
+class ViscousSplit(enum.IntEnum):
+    """How a split viscous step (rkl2, rkl2_merged) couples its substeps: "strang" plainly;
+    "rebalanced" with the constant of rebalanced splitting (solver.rebalancing), which keeps
+    the steady state of the unsplit equations."""
+
+    STRANG = 0
+    REBALANCED = 1
+
+
 class PressureGradient(enum.IntEnum):
     """ "symmetric": -(p_i + p_j) grad W of Eq. 17 (momentum conserving, zeroth-order
     inconsistent on a disordered set); "corrected": -L_i (p_j - p_i) grad W (first order)."""
@@ -135,6 +144,7 @@ RHEOLOGY_FORMS: dict[str, int] = _codes(Rheology)
 PORE_PRESSURE_OPTIONS: dict[str, int] = _codes(PorePressure, upper=True)
 SHIFTING_MODES = tuple(_codes(Shifting))
 VISCOUS_INTEGRATORS = tuple(_codes(ViscousIntegrator))
+VISCOUS_SPLITS = tuple(_codes(ViscousSplit))
 PRESSURE_GRADIENTS = tuple(_codes(PressureGradient))
 VELOCITY_DIVERGENCES = tuple(_codes(VelocityDivergence))
 # storage of the particle and scratch arrays (positions stay float64: solver.particles)
@@ -376,7 +386,8 @@ class Numerics:
     the column at CFL <= 2.25 only 2.3e-5), while acoustically unstable runs keep growing
     (CFL 3: 1.9e-2 and 2.4e-2 by 4 s). The bound 5e-3 sits ten times above the first group;
     CFL 2.5 (growth 5e-4 to 2e-3 by 4 s) is left to the accuracy bounds of the stability map.
-    ``viscous_integrator`` picks how the viscous term is advanced (``VISCOUS_INTEGRATORS``).
+    ``viscous_integrator`` picks how the viscous term is advanced (``VISCOUS_INTEGRATORS``),
+    ``viscous_split`` how a split one couples its substeps (``VISCOUS_SPLITS``).
     ``viscous_regularisation`` is eps in the denominator ``r^2 + eps h^2`` of the viscous term
     (Eq. 17: eps = 0.01). Being a fixed fraction of h it does not vanish under refinement at
     fixed h/dx: on the h = 2 dx lattice it lowers the discrete Laplacian by 1.5 % at every dx
@@ -405,6 +416,7 @@ class Numerics:
     wall_penetration_depth_dx: float = 0.5
     max_energy_growth: float | None = 5.0e-3
     viscous_integrator: str = "explicit"
+    viscous_split: str = "rebalanced"
     viscous_regularisation: float = 0.01
     pressure_gradient: str = "symmetric"
     velocity_divergence: str = "plain"
@@ -415,6 +427,7 @@ class Numerics:
         check_choice("pressure_gradient", self.pressure_gradient, PRESSURE_GRADIENTS)
         check_choice("velocity_divergence", self.velocity_divergence, VELOCITY_DIVERGENCES)
         check_choice("viscous_integrator", self.viscous_integrator, VISCOUS_INTEGRATORS)
+        check_choice("viscous_split", self.viscous_split, VISCOUS_SPLITS)
         positive = {
             "dx_m": self.dx_m,
             "c0_m_s": self.c0_m_s,
@@ -453,6 +466,10 @@ class Numerics:
     @property
     def viscous_integrator_code(self) -> ViscousIntegrator:
         return ViscousIntegrator[self.viscous_integrator.upper()]
+
+    @property
+    def viscous_split_code(self) -> ViscousSplit:
+        return ViscousSplit[self.viscous_split.upper()]
 
     @property
     def pressure_gradient_code(self) -> PressureGradient:

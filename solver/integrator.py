@@ -26,12 +26,14 @@ from .config import (
     Phase,
     Physics,
     ViscousIntegrator,
+    ViscousSplit,
 )
 from .effective_viscosity import T_DIL, T_DK, T_GRANULAR, phase_table
 from .geometry import Wall, segment_table
 from .neighbours import NeighbourList, build_neighbour_list, sort_by_cell
 from .particles import KIND_FLUID, ParticleArrays, ParticleSet
 from .periodic import image_sources, refresh_field, refresh_positions, wrap
+from .rebalancing import SplitBalance
 from .rigid import RigidBodySpec
 from .rigid_coupling import RigidCoupler
 from .shifting import ShiftingParameters
@@ -176,6 +178,15 @@ class RK4Integrator:
         code = numerics.viscous_integrator_code
         self.split_viscosity = code in (ViscousIntegrator.RKL2, ViscousIntegrator.RKL2_MERGED)
         self.merge_viscous = code == ViscousIntegrator.RKL2_MERGED
+        rebalanced = numerics.viscous_split_code == ViscousSplit.REBALANCED
+        self.balance = (
+            SplitBalance(int(particles.ids.max()) + 1)
+            if self.split_viscosity and rebalanced and len(particles)
+            else None
+        )
+        # the rebalancing acceleration c of the current substep (solver.rebalancing), in the
+        # particles' current order; None without rebalancing
+        self.split_accel: tuple[np.ndarray, np.ndarray] | None = None
         self.segments = segment_table(list(walls)) if walls else np.zeros((0, 8))
         self._granular_phases(physics, particles)
         # the friction boundary of SPEC §2.5: on, and by the traction method (solver.friction)
@@ -340,8 +351,15 @@ class RK4Integrator:
         _rates.evaluate_rates(self, first_stage)
 
     def viscous_substep(self, tau: float) -> int:
-        """Advance the velocities by ``du/dt = L(u)`` over ``tau`` with RKL2; returns s."""
-        return _rates.viscous_substep(self, tau)
+        """Advance the velocities by ``du/dt = L(u) (+ c)`` over ``tau`` with RKL2; returns s."""
+        bal, pt, n = self.balance, self.particles, self.n_owned
+        if bal is None:
+            return _rates.viscous_substep(self, tau)
+        u0, v0 = pt.u[:n].copy(), pt.v[:n].copy()
+        self.split_accel = bal.rates(pt, n)
+        s = _rates.viscous_substep(self, tau)
+        bal.add_viscous(pt, n, u0, v0, tau)
+        return s
 
     def post_step(self, dt: float) -> None:
         """Friction boundary (SPEC §2.5), shifting (§1.11) and wetting (§1.9b) after a step."""
@@ -393,6 +411,8 @@ class RK4Integrator:
         self.post_step(dt)
         if limiter == "output":
             self.synchronise()
+        if self.balance is not None:
+            self.balance.finish_step()
         return dt, limiter
 
     def synchronise(self) -> None:
@@ -415,6 +435,8 @@ class RK4Integrator:
         wk.rw0[:n] = pt.rho_w[:n]
         if body is not None:
             body.begin_step()
+        if self.balance is not None:
+            self.split_accel = self.balance.rates(pt, n)
         self.evaluate(first_stage=True)
         dt, limiter = split if split is not None else self.stable_dt()
         if dt_cap < dt:
@@ -433,4 +455,6 @@ class RK4Integrator:
         if body is not None:
             body.end_step(dt)
             body.place(pt)
+        if self.balance is not None:
+            self.balance.add_rk4(pt, n, wk.u0[:n], wk.v0[:n], dt)
         return dt, limiter

@@ -337,6 +337,10 @@ def _checkpoint_payload(
     arrays["built.x"], arrays["built.y"] = integ.neighbours.x_built, integ.neighbours.y_built
     arrays.update({f"work.{name}": getattr(integ.work, name)[:n] for name in Workspace._fields})
     arrays["penetrated"] = np.array(sorted(penetrated), dtype=np.int64)
+    balance = None
+    if integ.balance is not None:
+        balance_arrays, balance = integ.balance.state()
+        arrays.update({f"balance.{name}": a for name, a in balance_arrays.items()})
     coupler = integ.coupler
     n_bodies = len(coupler.bodies) if coupler else 0
     for b in range(n_bodies):
@@ -357,8 +361,10 @@ def _checkpoint_payload(
             "limiters": dict(summary.limiters),
         },
         "monitor": {"e0": monitor.e0, "scale": monitor.scale, "body_energy": monitor.body_energy},
-        # a deferred viscous half step (RK4Integrator.step) is part of the state
+        # a deferred viscous half step (RK4Integrator.step) and the rebalancing of the split
+        # step (solver.rebalancing) are part of the state
         "pending_viscous_s": integ.pending_viscous_s,
+        "balance": balance,
         "observers": obs_meta,
     }
     return arrays, meta
@@ -439,7 +445,10 @@ def _resume_integrator(saved: Checkpoint, integ: RK4Integrator) -> None:
             integ.coupler.offsets = [a[f"body{b}.offsets"].copy() for b in range(nb)]
             integ.coupler.normals = [a[f"body{b}.normals"].copy() for b in range(nb)]
         integ.pending_viscous_s = float(saved.meta["pending_viscous_s"])
-    except (KeyError, ValueError) as err:
+        if integ.balance is not None:
+            names = integ.balance.FIELDS
+            integ.balance.restore({k: a[f"balance.{k}"] for k in names}, saved.meta["balance"])
+    except (KeyError, TypeError, ValueError) as err:
         raise CheckpointError(f"checkpoint {saved.path} is incomplete: {err!r}") from err
 
 

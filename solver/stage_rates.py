@@ -122,6 +122,19 @@ def evaluate_rates(it: RK4Integrator, first_stage: bool) -> None:
     fluid_rates(pt, it.work, nl, it.constants, it.members, it.pore_member, first_stage)
     if it.wall_traction and not it.split_viscosity:
         wall_traction(it, it.work.ax, it.work.ay)
+    if it.split_viscosity:
+        add_split_accel(it, it.work.ax, it.work.ay, -1.0)
+
+
+def add_split_accel(it: RK4Integrator, ax: np.ndarray, ay: np.ndarray, sign: float) -> None:
+    """Add ``sign`` times the rebalancing acceleration c (solver.rebalancing) to the rates of
+    the owned particles: + in the viscous substep, - in the RK4 stages of the split step."""
+    if it.split_accel is None:
+        return
+    cx, cy = it.split_accel
+    n = it.n_owned
+    ax[:n] += sign * cx
+    ay[:n] += sign * cy
 
 
 def wall_traction(it: RK4Integrator, ax: np.ndarray, ay: np.ndarray) -> None:
@@ -160,6 +173,7 @@ def viscous_substep(it: RK4Integrator, tau: float) -> int:
     viscous_rates(pt.arrays(), it.work, nl, pairs, st.l0x, st.l0y, n)
     if it.wall_traction:
         wall_traction(it, st.l0x, st.l0y)
+    add_split_accel(it, st.l0x, st.l0y, 1.0)
     # Y1 = Y0 + mu~_1 tau L(Y0)
     pt.u[:n][fluid] = st.u0[:n][fluid] + coef[1, 2] * tau * st.l0x[:n][fluid]
     pt.v[:n][fluid] = st.v0[:n][fluid] + coef[1, 2] * tau * st.l0y[:n][fluid]
@@ -172,6 +186,7 @@ def viscous_substep(it: RK4Integrator, tau: float) -> int:
         viscous_rates(pt.arrays(), it.work, nl, pairs, st.l1x, st.l1y, n)
         if it.wall_traction:
             wall_traction(it, st.l1x, st.l1y)
+        add_split_accel(it, st.l1x, st.l1y, 1.0)
         st.u1[:], st.v1[:] = pt.u, pt.v
         rkl2_combine(coef[j], tau, pt.kind, st, pt.u, pt.v, n)
         st.u2[:], st.v2[:] = st.u1, st.v1

@@ -9,9 +9,10 @@ viscous term (the post-step corrections follow), V advances
 frozen over the substep) by an s-stage RKL2 scheme, which is second-order and stable for
 ``tau <= dt_explicit (s^2 + s - 2)/4``. The stage count follows from the ratio of the substep to
 the explicit viscous step. The splitting error is second order in dt; the frozen viscosity
-makes the mu(I) nonlinearity lag by at most half a step. The option ``rkl2_merged`` merges,
-between sample times, the trailing half step with the next leading one, ``V(dt_n/2)
-V(dt_(n+1)/2) -> V((dt_n + dt_(n+1))/2)`` (first-same-as-last,
+makes the mu(I) nonlinearity lag by at most half a step. By default the split is rebalanced
+(solver.rebalancing), so that a steady state of the full equations is one of the split step.
+The option ``rkl2_merged`` merges, between sample times, the trailing half step with the next
+leading one, ``V(dt_n/2) V(dt_(n+1)/2) -> V((dt_n + dt_(n+1))/2)`` (first-same-as-last,
 :meth:`solver.integrator.RK4Integrator.step`): the same splitting with one viscosity pass and
 one RKL2 sequence per step instead of two, but each substep twice as long, so that the RKL2
 error of a substep and the lag of the frozen viscosity grow, and with the post-step

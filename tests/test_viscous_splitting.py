@@ -7,6 +7,7 @@ from dataclasses import fields
 import numpy as np
 import pytest
 
+from cases.harness import run_case
 from cases.probes import PressureProbes
 from cases.registry import get_case
 from solver.integrator import RK4Integrator
@@ -59,3 +60,27 @@ def test_a_run_sampled_at_every_step_is_the_unmerged_scheme() -> None:
     for f in fields(ParticleSet):
         a, b = getattr(runs["rkl2"], f.name), getattr(runs["rkl2_merged"], f.name)
         assert np.array_equal(a, b), f.name
+
+
+def test_rebalancing_removes_the_split_steps_error_on_poiseuille(tmp_path) -> None:
+    # Poiseuille's start-up at L/40 (standard tier, CFL 1.25): the Strang split leaves a
+    # time-step error that does not fall with dx (Linf 0.0176 against the explicit scheme's
+    # 0.0041, measured; docs/performance.md), because its steady state misses the stiff
+    # near-wall modes. Rebalanced splitting keeps the steady state: measured L2 1.2460e-3 and
+    # Linf 4.0538e-3 against the explicit 1.2470e-3 and 4.0538e-3. The bound, 2 % above the
+    # explicit errors, is twenty times the measured difference; the Strang run must stay at
+    # least 3x above (measured 4.3x), or this comparison could not tell the two apart.
+    case = get_case("poiseuille")
+
+    def errors(**sets: str) -> tuple[float, float]:
+        params = case.resolve("standard", dx=0.0025, sets=sets)
+        name = ",".join(f"{k}={v}" for k, v in sets.items()) or "explicit"
+        res = run_case(case, params, tmp_path / name, tier="standard", progress=False)
+        assert res["status"] == "ok"
+        return res["metrics"]["u_l2_rel_max"], res["metrics"]["u_linf_rel_max"]
+
+    l2_e, linf_e = errors()
+    l2_r, linf_r = errors(viscous_integrator="rkl2", viscous_split="rebalanced")
+    l2_s, linf_s = errors(viscous_integrator="rkl2", viscous_split="strang")
+    assert l2_r <= 1.02 * l2_e and linf_r <= 1.02 * linf_e
+    assert linf_s >= 3.0 * linf_e

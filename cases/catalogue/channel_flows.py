@@ -110,6 +110,7 @@ class ChannelFlow(Case):
             "c0": 2.0,
             "cfl": 1.25,
             "viscous_integrator": "explicit",
+            "viscous_split": "rebalanced",
             "precision": "float64",
             "viscous_regularisation": 1e-4,
             "h_over_dx": 2.0,

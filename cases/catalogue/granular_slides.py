@@ -106,6 +106,7 @@ class GranularSlide(Case):
             "time_shift": 0.0,
             "output_dt": 0.01,
             "viscous_integrator": "explicit",
+            "viscous_split": "rebalanced",
             "precision": "float64",
             "max_density_deviation": 0.1,
             "on_wall_penetration": "warn",

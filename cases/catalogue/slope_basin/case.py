@@ -89,6 +89,7 @@ class SlopeBasin(Case):
             "c0": 20.0,
             "cfl": 1.25,
             "viscous_integrator": "explicit",
+            "viscous_split": "rebalanced",
             "eos_gamma": 1.0,
             "delta": 0.1,
             "density_diffusion": "incremental",

@@ -189,6 +189,7 @@ class StandingWave(Case):
             "cfl": 1.25,
             "h_over_dx": 2.0,
             "viscous_integrator": "explicit",
+            "viscous_split": "rebalanced",
             "delta": 0.1,
             "density_diffusion": "incremental",
             "gravity": 9.81,

@@ -136,6 +136,7 @@ class StratifiedColumn(Case):
             "c0": 20.0,
             "cfl": 1.25,
             "viscous_integrator": "explicit",
+            "viscous_split": "rebalanced",
             "precision": "float64",
             "eos_gamma": 1.0,
             "delta": 0.1,

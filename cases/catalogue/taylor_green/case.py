@@ -99,6 +99,7 @@ class TaylorGreen(Case):
             "c0": 10.0,
             "cfl": 1.25,
             "viscous_integrator": "explicit",
+            "viscous_split": "rebalanced",
             "viscous_regularisation": 1e-4,
             "h_over_dx": 2.0,
             "shifting": True,
