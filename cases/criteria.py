@@ -351,21 +351,20 @@ EXPECTED_FAILURES: tuple[ExpectedFailure, ...] = (
     *(
         ExpectedFailure(
             "granular-column-collapse",
-            f"aspect_ratio={a},viscous_wall=no_slip",
+            variant,
             ("runout_norm",),
             "on the no-slip floor the contiguous deposit ends just beyond the high edge of the "
-            "published band (measured at the standard tier, dx = 2.5 mm, eta_max = 1e3 Pa s: "
-            f"{runout} against a band up to {high}), while 9-18 % of the grains slide on "
-            "ahead as a detached sheet one or two rows thick, still moving at t_end: the basal "
-            "stress of a layer that thin does not stop it (SPEC §6.8); at dx = 2 mm the run-out "
-            "is 0.96, 1.77 (inside), 6.25 at a = 0.5, 1, 4, sheets still moving "
-            "(docs/physics.md §2.5)",
+            "published band (measured at the standard tier, dx = 2.5 mm, eta_max = 1e3 Pa s, "
+            f"rebalanced RKL2: {runout} against a band up to {high}; inside at a = 0.5 and 4: "
+            "0.81 and 5.40), while 10-16 % of the grains slide on ahead as a detached sheet one "
+            "or two rows thick, still moving at t_end: the basal stress of a layer that thin "
+            "does not stop it (SPEC §6.8); with the plain Strang split the run-outs were 0.97, "
+            "1.85, 5.88, 9.47 at a = 0.5, 1, 4, 8 (docs/physics.md §2.5)",
         )
-        for a, runout, high in (
-            ("0.5", "0.97", "0.90"),
-            ("1.0", "1.85", "1.80"),
-            ("4.0", "5.88", "5.80"),
-            ("8.0", "9.47", "9.20"),
+        for variant, runout, high in (
+            ("aspect_ratio=1.0,viscous_wall=no_slip", "1.84", "1.80"),
+            ("viscous_wall=no_slip", "3.68", "3.60"),
+            ("aspect_ratio=8.0,viscous_wall=no_slip", "10.20", "9.20"),
         )
     ),
 )
