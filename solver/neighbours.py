@@ -89,27 +89,43 @@ def _row_range(cell_start: np.ndarray, cell: int, ncx: int, ncy: int, drow: int)
 
 
 @njit(parallel=True, cache=True)
+def _candidate_bounds(
+    n_owned: int, cell: np.ndarray, cell_start: np.ndarray, grid: tuple[int, int]
+) -> np.ndarray:
+    """The particles in the 3 x 3 cells around each owned i: an upper bound of its list."""
+    ncx, ncy = grid
+    bound = np.zeros(n_owned, dtype=np.int64)
+    for i in prange(n_owned):
+        c = 0
+        for drow in range(-1, 2):
+            lo, hi = _row_range(cell_start, cell[i], ncx, ncy, drow)
+            c += hi - lo
+        bound[i] = c
+    return bound
+
+
+@njit(parallel=True, cache=True)
 def _scan(
     x: np.ndarray,
     y: np.ndarray,
-    n_owned: int,
     cell: np.ndarray,
     order: np.ndarray,
     cell_start: np.ndarray,
     grid: tuple[int, int],
     r2max: float,
-    start: np.ndarray,
-    index: np.ndarray,
-    fill: bool,
+    offset: np.ndarray,
+    found: np.ndarray,
+    count: np.ndarray,
     sought: np.ndarray,
 ) -> None:
-    """Count (``fill`` False, into ``start[i+1]``) or write the candidates of each owned i:
-    every particle for a ``sought`` i, the ``sought`` ones only for the others. ``grid`` is
-    the number of cells along x and y."""
+    """Write the candidates of each owned i to ``found[offset[i]:]`` and their number to
+    ``count[i]``: every particle for a ``sought`` i, the ``sought`` ones only for the others.
+    ``grid`` is the number of cells along x and y. One pass: ``offset`` holds room for the
+    :func:`_candidate_bounds`, so the distances are computed once, not once to count and again
+    to fill."""
     ncx, ncy = grid
-    for i in prange(n_owned):
-        k = start[i]
-        c = 0
+    for i in prange(count.shape[0]):
+        k = offset[i]
         all_j = sought[i]
         for drow in range(-1, 2):
             lo, hi = _row_range(cell_start, cell[i], ncx, ncy, drow)
@@ -117,13 +133,18 @@ def _scan(
                 j = order[slot]
                 near = (x[i] - x[j]) ** 2 + (y[i] - y[j]) ** 2 < r2max
                 if j != i and (all_j or sought[j]) and near:
-                    if fill:
-                        index[k] = j
-                        k += 1
-                    else:
-                        c += 1
-        if not fill:
-            start[i + 1] = c
+                    found[k] = j
+                    k += 1
+        count[i] = k - offset[i]
+
+
+@njit(parallel=True, cache=True)
+def _compact(found: np.ndarray, offset: np.ndarray, start: np.ndarray, index: np.ndarray) -> None:
+    """Copy each row of ``found`` (at ``offset``) to its place ``start`` in the CSR index."""
+    for i in prange(start.shape[0] - 1):
+        o, s = offset[i], start[i]
+        for k in range(start[i + 1] - s):
+            index[s + k] = found[o + k]
 
 
 def sort_by_cell(
@@ -163,11 +184,15 @@ def build_neighbour_list(
     counts_cell = np.bincount(cell, minlength=ncx * ncy)
     cell_start = np.zeros(ncx * ncy + 1, dtype=np.int64)
     np.cumsum(counts_cell, out=cell_start[1:])
-    start = np.zeros(n_owned + 1, dtype=np.int64)
-    empty = np.empty(0, dtype=np.int32)
     grid, r2 = (ncx, ncy), radius**2
-    _scan(x, y, n_owned, cell, order, cell_start, grid, r2, start, empty, False, sought)
-    np.cumsum(start, out=start)
+    bound = _candidate_bounds(n_owned, cell, cell_start, grid)
+    offset = np.zeros(n_owned + 1, dtype=np.int64)
+    np.cumsum(bound, out=offset[1:])
+    found = np.empty(offset[-1], dtype=np.int32)
+    count = np.zeros(n_owned, dtype=np.int64)
+    _scan(x, y, cell, order, cell_start, grid, r2, offset, found, count, sought)
+    start = np.zeros(n_owned + 1, dtype=np.int64)
+    np.cumsum(count, out=start[1:])
     index = np.empty(start[-1], dtype=np.int32)
-    _scan(x, y, n_owned, cell, order, cell_start, grid, r2, start, index, True, sought)
+    _compact(found, offset, start, index)
     return NeighbourList(start, index, radius, support, x[:n_owned].copy(), y[:n_owned].copy())
